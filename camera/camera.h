@@ -1,0 +1,81 @@
+// A camera behind a narrow interface, modelled on libcamera: a free-running sensor that streams
+// frames with sensor timestamps; the trigger logic selects frames by timestamp. Backends: synthetic
+// (renders a known scene; see synthetic_camera.h), libcamera, V4L2.
+//
+// State machine (calls in the wrong state return Errc::kWrongState):
+//   kConfigured --Start()--> kStreaming --Stop()--> kConfigured
+// A camera is created configured by OpenCamera(); settings are fixed for its lifetime.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/clock.h"
+#include "common/status.h"
+#include "common/yaml_reader.h"
+
+namespace camrig {
+
+struct FrameMetadata {
+  std::uint64_t sequence = 0;  // sensor frame counter; a gap means the sensor dropped frames
+  Nanos sensor_timestamp = 0;  // CLOCK_MONOTONIC at the start of exposure of the first line
+  std::int64_t exposure_us = 0;
+  double analogue_gain = 1.0;
+  Nanos frame_duration = 0;
+};
+
+struct Frame {
+  FrameMetadata metadata;
+  // 8-bit grey (CV_8UC1) or 16-bit grey (CV_16UC1). Valid until the next DequeueFrames() call on
+  // the same camera, which may reuse the buffer: clone() the frames you keep.
+  cv::Mat image;
+};
+
+// Settings every backend honours. DIC needs constant brightness: exposure and gain are fixed, never auto.
+struct CameraSettings {
+  std::string backend = "synthetic";  // synthetic | libcamera | v4l2
+  std::string id;                     // backend-specific camera selector (libcamera id/model, /dev/videoN)
+  int width = 1640;
+  int height = 1232;
+  double frame_rate = 10.0;      // frames per second (sets min = max frame duration)
+  std::int64_t exposure_us = 5000;
+  double analogue_gain = 1.0;
+  std::vector<double> colour_gains;  // [red, blue]; empty = backend default (grey output ignores it)
+  double lens_position = -1;         // dioptres for autofocus modules; < 0 = leave as is
+  YAML::Node backend_options;        // the backend's own section (e.g. `synthetic:`), parsed by it
+  std::string config_file;           // for errors from the backend's own parser
+  std::string config_path;           // key path of backend_options in that file
+};
+
+// Reads the node config's `camera:` mapping. Backend-specific sections are kept raw for the backend.
+Status ParseCameraSettings(const YamlNode& node, CameraSettings* out);
+
+class Camera {
+ public:
+  enum class State { kConfigured, kStreaming };
+
+  virtual ~Camera() = default;
+
+  virtual Status Start() = 0;
+  virtual Status Stop() = 0;
+
+  // Readable (POLLIN) while frames are queued. Owned by the camera.
+  virtual int fd() const = 0;
+  // Non-blocking: appends every completed frame, oldest first.
+  virtual Status DequeueFrames(std::vector<Frame>* out) = 0;
+
+  // Frame duration is a control, as on a real sensor: it is quantised to the sensor's line time.
+  // Returns the duration actually applied (takes effect from the next frame).
+  virtual Expected<Nanos> SetFrameDuration(Nanos requested) = 0;
+
+  virtual State state() const = 0;
+  virtual std::string Describe() const = 0;
+};
+
+Expected<std::unique_ptr<Camera>> OpenCamera(const CameraSettings& settings);
+
+}  // namespace camrig

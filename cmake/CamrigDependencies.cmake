@@ -1,0 +1,27 @@
+# Every dependency is a Debian package (see scripts/install-deps.sh).
+find_package(PkgConfig REQUIRED)
+find_package(Threads REQUIRED)
+find_package(OpenCV 4.5 REQUIRED COMPONENTS core imgproc imgcodecs calib3d aruco)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres 2.0 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.9 REQUIRED)
+find_package(CLI11 QUIET CONFIG)
+if(NOT CLI11_FOUND)
+  find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
+  add_library(CLI11::CLI11 INTERFACE IMPORTED)
+  target_include_directories(CLI11::CLI11 INTERFACE ${CLI11_INCLUDE_DIR})
+endif()
+find_package(spdlog REQUIRED)
+pkg_check_modules(SYSTEMD IMPORTED_TARGET libsystemd)
+pkg_check_modules(GPIOD IMPORTED_TARGET libgpiod)
+pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
+pkg_check_modules(MATIO IMPORTED_TARGET matio)
+pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
+
+if(TARGET yaml-cpp AND NOT TARGET yaml-cpp::yaml-cpp)
+  add_library(yaml-cpp::yaml-cpp ALIAS yaml-cpp)
+endif()
+
+message(STATUS "camrig: OpenCV ${OpenCV_VERSION}, Ceres ${Ceres_VERSION}, libgpiod ${GPIOD_VERSION}, "
+               "libcamera ${LIBCAMERA_VERSION}, libsystemd ${SYSTEMD_VERSION}, matio ${MATIO_VERSION}")

@@ -1,0 +1,3 @@
+camrig_add_library(camrig_geometry
+  SOURCES camera_model.cpp
+  PUBLIC_DEPS Eigen3::Eigen)

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Installs the Debian packages camrig builds and tests with (Debian 12 bookworm or 13 trixie,
+# Raspberry Pi OS). Idempotent: packages already present are not touched, and apt is not called at all
+# when nothing is missing.
+set -euo pipefail
+
+packages=(
+  build-essential cmake ninja-build pkg-config ccache git
+  libopencv-dev libopencv-contrib-dev libceres-dev libeigen3-dev
+  libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
+  libsystemd-dev libgpiod-dev libcamera-dev libmatio-dev libcpp-httplib-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  systemd iproute2 util-linux procps
+)
+if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then
+  # shellcheck disable=SC2206
+  packages+=(${CAMRIG_DEPS_EXTRA})
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+sudo=""
+if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
+echo "install-deps: installing ${missing[*]}"
+$sudo apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,21 @@
+find_package(GTest REQUIRED)
+
+# camrig_add_test(NAME SOURCES ... DEPS ...): one GoogleTest binary, registered with CTest.
+# Tests run from the build tree; CAMRIG_SOURCE_DIR / CAMRIG_BINARY_DIR let them find configs and binaries.
+function(camrig_add_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE camrig_warnings ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    CAMRIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CAMRIG_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")
+endfunction()
+
+foreach(dir common geometry board render gpio camera capture trigger calib packaging)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -1,0 +1,4 @@
+file(GLOB CAMRIG_CALIB_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+if(CAMRIG_CALIB_TEST_SOURCES AND TARGET camrig_calib)
+  camrig_add_test(calib_test SOURCES ${CAMRIG_CALIB_TEST_SOURCES} DEPS camrig_calib camrig_render TIMEOUT 900)
+endif()

@@ -1,0 +1,1 @@
+camrig_add_test(geometry_test SOURCES camera_model_test.cpp DEPS camrig_geometry)
