@@ -1,4 +1,7 @@
 # camrig_camera: the Camera interface, its factory and backends.
+if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/camera.cpp OR NOT TARGET camrig_render)
+  return()  # folder still being written
+endif()
 set(CAMRIG_CAMERA_SOURCES camera.cpp synthetic_camera.cpp)
 set(CAMRIG_CAMERA_DEFINES "")
 set(CAMRIG_CAMERA_PRIVATE_DEPS "")
