@@ -19,8 +19,8 @@ enum class Edge { kRising, kFalling };
 // One level change on an input line, as the kernel reports it.
 struct EdgeEvent {
   Edge edge = Edge::kRising;
-  Nanos timestamp = 0;        // CLOCK_MONOTONIC at the edge (kernel-stamped, or the master's drive time)
-  std::uint64_t sequence = 0; // per-line sequence from the source: a gap means edges were missed
+  Nanos timestamp = 0;         // CLOCK_MONOTONIC at the edge (kernel-stamped, or the master's drive time)
+  std::uint64_t sequence = 0;  // per-line sequence from the source: a gap means edges were missed
 };
 
 enum class EdgeSelect { kRising, kFalling, kBoth };
@@ -41,9 +41,15 @@ struct LineConfig {
   std::string consumer = "camrig";
 };
 
-// Reads `node` (e.g. the node config's `trigger:` mapping) into *out; errors name file and key.
-// Keys: backend, bus_path, chip, line, edge, bias, active_low.
+// Reads `node` (e.g. the node config's `trigger:` mapping) into *out; errors name file:line: key.
+// Keys: backend, bus_path, chip, line, edge (inputs only), bias, active_low, consumer. Keys absent from
+// `node` keep the value *out already has, so callers can preset their own defaults.
 Status ParseLineConfig(const YamlNode& node, bool is_input, LineConfig* out);
+
+// The backends this build offers, for messages ("fake, gpiod").
+std::vector<std::string> GpioBackends();
+// Which libgpiod API generation the gpiod backend was built against ("1.6.3", "2.1.3"; "" if none).
+std::string GpiodVersion();
 
 class EdgeSource {
  public:
@@ -73,7 +79,8 @@ Expected<std::unique_ptr<OutputLine>> OpenOutputLine(const LineConfig& config);
 class LockoutFilter {
  public:
   explicit LockoutFilter(Nanos lockout) : lockout_(lockout) {}
-  // True if the edge is accepted.
+  // True if the edge is accepted. Every event, accepted or not, is checked for a sequence gap; a
+  // sequence that goes backwards (the source was reopened) restarts the gap count from it.
   bool Accept(const EdgeEvent& event);
   std::uint64_t locked_out() const { return locked_out_; }
   // Edges the source reported missing (sequence gaps) since the first event.

@@ -1,0 +1,13 @@
+# Benchmarks: plain executables that print tables (results and the commands to reproduce them are in
+# docs/benchmarks.md). Not part of ctest: they measure speed, which unit tests must not assert.
+# One block per benchmark; append new ones at the end.
+
+# Capture: trigger delivery and selection latency, node idle CPU (need the master library and a
+# camrig-node beside it), writer throughput (capture library only).
+if(TARGET camrig_trigger)
+  camrig_add_executable(bench_edge_latency SOURCES edge_latency_bench.cpp DEPS camrig_trigger)
+  camrig_add_executable(bench_node_idle_cpu SOURCES node_idle_cpu_bench.cpp DEPS camrig_trigger)
+endif()
+if(TARGET camrig_capture_core)
+  camrig_add_executable(bench_writers SOURCES writer_bench.cpp DEPS camrig_capture_core)
+endif()

@@ -1,0 +1,38 @@
+// ChArUco corner detection: the one place that knows whether OpenCV is 4.6 (contrib aruco functions) or
+// 4.7+ (objdetect cv::aruco::CharucoDetector). Markers are detected and ChArUco corners interpolated; the
+// version's known offset of those corners is removed (OpenCvCharucoCornerOffsetPx), then every corner is
+// refined with cornerSubPix and a saddle-point fit (unbiased on oblique corners, where cornerSubPix is off by
+// ~0.05-0.1 px). The result is in camrig's pixel convention: the centre of the top-left pixel is (0, 0).
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "board/charuco_board.h"
+#include "common/status.h"
+
+namespace camrig::calib {
+
+struct CharucoDetection {
+  std::vector<int> ids;                     // ChArUco corner ids (index into CharucoBoard::CornersWorld())
+  std::vector<Eigen::Vector2d> corners_px;  // pixel-centre convention, unbiased on every OpenCV version
+  int markers_found = 0;                    // board markers detected
+};
+
+struct DetectionOptions {
+  // Refine every interpolated corner (false: OpenCV's corners as they come, with only the version's offset
+  // removed; for measuring OpenCV itself). Corners that do not refine to a saddle point are dropped.
+  bool refine = true;
+};
+
+// The offset OpenCV's ChArUco interpolation adds to a corner's true pixel-centre position on this OpenCV
+// version (subtracted by DetectCharuco). Measured on rendered boards by detection_accuracy_test.
+Eigen::Vector2d OpenCvCharucoCornerOffsetPx();
+
+// Detects the board in an 8-bit or 16-bit grey (or BGR) image. Errors: empty image, no markers of the
+// board's dictionary (wrong dictionary or board not in the image), no ChArUco corner interpolated.
+Expected<CharucoDetection> DetectCharuco(const cv::Mat& grey, const CharucoBoard& board,
+                                         const DetectionOptions& options = {});
+
+}  // namespace camrig::calib

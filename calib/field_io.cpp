@@ -1,0 +1,551 @@
+#include "calib/field_io.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include "common/atomic_file.h"
+
+#ifdef CAMRIG_WITH_MATIO
+#include <matio.h>
+#endif
+
+namespace camrig::calib {
+namespace {
+
+std::string Trim(const std::string& s) {
+  const auto first = s.find_first_not_of(" \t\r\n");
+  if (first == std::string::npos) return "";
+  const auto last = s.find_last_not_of(" \t\r\n");
+  return s.substr(first, last - first + 1);
+}
+
+std::optional<double> ParseDouble(const std::string& text) {
+  const std::string trimmed = Trim(text);
+  if (trimmed.empty()) return std::nullopt;
+  double value = 0;
+  const char* begin = trimmed.data();
+  const char* end = begin + trimmed.size();
+  if (*begin == '+') ++begin;  // from_chars does not take a leading '+', CSV writers sometimes emit one
+  const auto [ptr, ec] = std::from_chars(begin, end, value);
+  if (ec != std::errc() || ptr != end) return std::nullopt;
+  return value;
+}
+
+Error LineError(const std::string& path, int line, const std::string& what) {
+  return Error(Errc::kParse, path + ":" + std::to_string(line) + ": " + what);
+}
+
+// A text table: header names and rows with their line numbers.
+struct TextTable {
+  std::vector<std::string> columns;
+  struct Row {
+    int line = 0;
+    std::vector<std::string> fields;
+  };
+  std::vector<Row> rows;
+
+  std::optional<std::size_t> Find(const std::string& name) const {
+    const auto it = std::find(columns.begin(), columns.end(), name);
+    if (it == columns.end()) return std::nullopt;
+    return static_cast<std::size_t>(it - columns.begin());
+  }
+};
+
+Expected<std::vector<std::string>> ReadLines(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Error(Errc::kNotFound, path + ": cannot open for reading");
+  std::vector<std::string> lines;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    lines.push_back(std::move(line));
+  }
+  if (in.bad()) return Error(Errc::kIo, path + ": read error");
+  return lines;
+}
+
+std::vector<std::string> SplitWhitespace(const std::string& line) {
+  std::istringstream in(line);
+  std::vector<std::string> out;
+  std::string word;
+  while (in >> word) out.push_back(word);
+  return out;
+}
+
+// Parses a table whose header is the first non-blank line at or after `first_line` (0-based index).
+Expected<TextTable> ParseTable(const std::string& path, const std::vector<std::string>& lines,
+                               std::size_t first_line, bool allow_whitespace) {
+  TextTable table;
+  std::size_t i = first_line;
+  while (i < lines.size() && Trim(lines[i]).empty()) ++i;
+  if (i == lines.size()) return Error(Errc::kParse, path + ": no header row");
+  const bool whitespace = allow_whitespace && lines[i].find(',') == std::string::npos;
+  auto split = [&](const std::string& line) -> Expected<std::vector<std::string>> {
+    if (whitespace) return SplitWhitespace(line);
+    return SplitCsvLine(line);
+  };
+  auto header = split(lines[i]);
+  if (!header.ok()) return LineError(path, static_cast<int>(i + 1), header.error().message());
+  for (auto& name : *header) table.columns.push_back(Trim(name));
+  // DICe ends rows with a trailing delimiter in some versions: an empty last column name is not a column.
+  if (!table.columns.empty() && table.columns.back().empty()) table.columns.pop_back();
+  std::map<std::string, int> seen;
+  for (const auto& name : table.columns) {
+    if (name.empty()) return LineError(path, static_cast<int>(i + 1), "empty column name in the header");
+    if (seen[name]++ > 0) return LineError(path, static_cast<int>(i + 1), "column '" + name + "' appears twice");
+  }
+  for (++i; i < lines.size(); ++i) {
+    if (Trim(lines[i]).empty()) continue;
+    auto fields = split(lines[i]);
+    const int line_no = static_cast<int>(i + 1);
+    if (!fields.ok()) return LineError(path, line_no, fields.error().message());
+    if (fields->size() == table.columns.size() + 1 && Trim(fields->back()).empty()) fields->pop_back();
+    if (fields->size() != table.columns.size()) {
+      return LineError(path, line_no,
+                       "expected " + std::to_string(table.columns.size()) + " fields, got " +
+                           std::to_string(fields->size()));
+    }
+    table.rows.push_back({line_no, std::move(*fields)});
+  }
+  return table;
+}
+
+Expected<double> FieldNumber(const std::string& path, const TextTable& table, const TextTable::Row& row,
+                             std::size_t column, bool finite_required) {
+  const auto value = ParseDouble(row.fields[column]);
+  if (!value || (finite_required && !std::isfinite(*value))) {
+    return LineError(path, row.line,
+                     "column '" + table.columns[column] + "': expected a number, got '" + row.fields[column] + "'");
+  }
+  return *value;
+}
+
+std::string FormatNumber(double value) {
+  char buffer[64];
+  const auto [ptr, ec] = std::to_chars(buffer, buffer + sizeof(buffer), value);
+  return ec == std::errc() ? std::string(buffer, ptr) : std::string("nan");
+}
+
+}  // namespace
+
+Expected<std::vector<std::string>> SplitCsvLine(const std::string& line) {
+  std::vector<std::string> fields;
+  std::string current;
+  bool quoted = false;
+  bool field_was_quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"') {
+        if (i + 1 < line.size() && line[i + 1] == '"') {
+          current.push_back('"');
+          ++i;
+        } else {
+          quoted = false;
+        }
+      } else {
+        current.push_back(c);
+      }
+    } else if (c == '"') {
+      if (!Trim(current).empty()) {
+        return Error(Errc::kParse, "a quote inside an unquoted field at column " + std::to_string(i + 1));
+      }
+      current.clear();
+      quoted = true;
+      field_was_quoted = true;
+    } else if (c == ',') {
+      fields.push_back(std::move(current));
+      current.clear();
+      field_was_quoted = false;
+    } else {
+      if (field_was_quoted && c != ' ' && c != '\t') {
+        return Error(Errc::kParse, "text after a closing quote at column " + std::to_string(i + 1));
+      }
+      if (!field_was_quoted) current.push_back(c);
+    }
+  }
+  if (quoted) return Error(Errc::kParse, "unterminated quoted field (fields may not span lines)");
+  fields.push_back(std::move(current));
+  return fields;
+}
+
+std::string CsvQuote(const std::string& value) {
+  if (value.find_first_of(",\"\n\r") == std::string::npos && Trim(value) == value) return value;
+  std::string out = "\"";
+  for (const char c : value) {
+    if (c == '"') out.push_back('"');
+    out.push_back(c);
+  }
+  out.push_back('"');
+  return out;
+}
+
+Expected<FieldFormat> ParseFieldFormat(const std::string& name) {
+  if (name == "csv") return FieldFormat::kCsv;
+  if (name == "dice") return FieldFormat::kDice;
+  if (name == "geopiv") return FieldFormat::kGeoPiv;
+  return Error(Errc::kInvalidArgument, "unknown input format '" + name + "' (expected csv, dice or geopiv)");
+}
+
+Expected<PixelField> ReadPixelCsv(const std::string& path) {
+  CAMRIG_ASSIGN_OR_RETURN(const auto lines, ReadLines(path));
+  CAMRIG_ASSIGN_OR_RETURN(const TextTable table, ParseTable(path, lines, 0, /*allow_whitespace=*/false));
+  const auto u = table.Find("u_px");
+  const auto v = table.Find("v_px");
+  std::vector<std::string> missing;
+  if (!u) missing.push_back("u_px");
+  if (!v) missing.push_back("v_px");
+  const auto du = table.Find("du_px");
+  const auto dv = table.Find("dv_px");
+  if (du.has_value() != dv.has_value()) missing.push_back(du ? "dv_px" : "du_px");
+  if (!missing.empty()) {
+    std::string names;
+    for (const auto& name : missing) names += (names.empty() ? "" : ", ") + name;
+    return Error(Errc::kParse, path + ":1: missing column(s) " + names + " (header has " +
+                                   std::to_string(table.columns.size()) + " columns)");
+  }
+  for (const char* produced : {"x_mm", "y_mm", "dx_mm", "dy_mm"}) {
+    if (table.Find(produced)) {
+      return Error(Errc::kParse, path + ":1: column '" + std::string(produced) +
+                                     "' is an output of this transform; remove or rename it in the input");
+    }
+  }
+  PixelField field;
+  field.source = path;
+  field.columns = table.columns;
+  field.pixel_columns_present = true;
+  field.has_displacement = du.has_value();
+  for (const auto& row : table.rows) {
+    PixelPoint point;
+    point.source_line = row.line;
+    CAMRIG_ASSIGN_OR_RETURN(point.pixel.x(), FieldNumber(path, table, row, *u, true));
+    CAMRIG_ASSIGN_OR_RETURN(point.pixel.y(), FieldNumber(path, table, row, *v, true));
+    if (du) {
+      Eigen::Vector2d d;
+      CAMRIG_ASSIGN_OR_RETURN(d.x(), FieldNumber(path, table, row, *du, true));
+      CAMRIG_ASSIGN_OR_RETURN(d.y(), FieldNumber(path, table, row, *dv, true));
+      point.displacement_px = d;
+    }
+    point.fields = row.fields;
+    field.points.push_back(std::move(point));
+  }
+  return field;
+}
+
+Expected<PixelField> ReadDiceSolution(const std::string& path) {
+  CAMRIG_ASSIGN_OR_RETURN(const auto lines, ReadLines(path));
+  std::size_t first = 0;
+  while (first < lines.size() && (Trim(lines[first]).rfind("***", 0) == 0 || Trim(lines[first]).empty())) ++first;
+  CAMRIG_ASSIGN_OR_RETURN(const TextTable table, ParseTable(path, lines, first, /*allow_whitespace=*/true));
+  const auto x = table.Find("COORDINATE_X");
+  const auto y = table.Find("COORDINATE_Y");
+  if (!x || !y) {
+    return Error(Errc::kParse, path + ":" + std::to_string(first + 1) +
+                                   ": not a DICe solution file: missing column(s) " +
+                                   (x ? "" : "COORDINATE_X ") + (y ? "" : "COORDINATE_Y"));
+  }
+  const auto dx = table.Find("DISPLACEMENT_X");
+  const auto dy = table.Find("DISPLACEMENT_Y");
+  if (dx.has_value() != dy.has_value()) {
+    return Error(Errc::kParse, path + ": has only one of DISPLACEMENT_X and DISPLACEMENT_Y");
+  }
+  const auto sigma = table.Find("SIGMA");
+  const auto status = table.Find("STATUS_FLAG");
+  PixelField field;
+  field.source = path;
+  field.columns = table.columns;
+  field.has_displacement = dx.has_value();
+  int failed_sigma = 0, failed_status = 0, not_finite = 0;
+  for (const auto& row : table.rows) {
+    if (sigma) {
+      CAMRIG_ASSIGN_OR_RETURN(const double s, FieldNumber(path, table, row, *sigma, false));
+      if (s < 0) {
+        ++failed_sigma;
+        continue;
+      }
+    } else if (status) {
+      // Without SIGMA, fall back on DICe's Status_Flag: values 5, 7-14, 16, 17, 19-21, 23-25, 27-29 are failures.
+      CAMRIG_ASSIGN_OR_RETURN(const double flag, FieldNumber(path, table, row, *status, true));
+      static const int kFailures[] = {5, 7, 8, 9, 10, 11, 12, 13, 14, 16, 17, 19, 20, 21, 23, 24, 25, 27, 28, 29};
+      if (std::find(std::begin(kFailures), std::end(kFailures), static_cast<int>(flag)) != std::end(kFailures)) {
+        ++failed_status;
+        continue;
+      }
+    }
+    PixelPoint point;
+    point.source_line = row.line;
+    CAMRIG_ASSIGN_OR_RETURN(point.pixel.x(), FieldNumber(path, table, row, *x, false));
+    CAMRIG_ASSIGN_OR_RETURN(point.pixel.y(), FieldNumber(path, table, row, *y, false));
+    if (dx) {
+      Eigen::Vector2d d;
+      CAMRIG_ASSIGN_OR_RETURN(d.x(), FieldNumber(path, table, row, *dx, false));
+      CAMRIG_ASSIGN_OR_RETURN(d.y(), FieldNumber(path, table, row, *dy, false));
+      point.displacement_px = d;
+    }
+    if (!point.pixel.allFinite() || (point.displacement_px && !point.displacement_px->allFinite())) {
+      ++not_finite;
+      continue;
+    }
+    point.fields = row.fields;
+    field.points.push_back(std::move(point));
+  }
+  field.dropped = failed_sigma + failed_status + not_finite;
+  if (field.dropped > 0) {
+    field.dropped_reason = std::to_string(failed_sigma) + " failed subsets (SIGMA = -1), " +
+                           std::to_string(failed_status) + " failed by STATUS_FLAG, " + std::to_string(not_finite) +
+                           " with non-finite values";
+  }
+  return field;
+}
+
+bool GeoPivSupported() {
+#ifdef CAMRIG_WITH_MATIO
+  return true;
+#else
+  return false;
+#endif
+}
+
+#ifdef CAMRIG_WITH_MATIO
+namespace {
+
+struct MatFileCloser {
+  void operator()(mat_t* mat) const { Mat_Close(mat); }
+};
+struct MatVarFreer {
+  void operator()(matvar_t* var) const { Mat_VarFree(var); }
+};
+using MatFile = std::unique_ptr<mat_t, MatFileCloser>;
+using MatVar = std::unique_ptr<matvar_t, MatVarFreer>;
+
+bool IsNumeric3d(const matvar_t* var) {
+  return var != nullptr && var->rank == 3 && (var->class_type == MAT_C_DOUBLE || var->class_type == MAT_C_SINGLE) &&
+         var->isComplex == 0;
+}
+
+}  // namespace
+#endif
+
+Expected<PixelField> ReadGeoPivMat(const std::string& path, const GeoPivOptions& options) {
+#ifndef CAMRIG_WITH_MATIO
+  (void)options;
+  return Error(Errc::kUnavailable, path + ": this camrig-calib was built without matio; GeoPIV-RG .mat input is off");
+#else
+  MatFile mat(Mat_Open(path.c_str(), MAT_ACC_RDONLY));
+  if (!mat) return Error(Errc::kNotFound, path + ": cannot open as a MATLAB .mat file");
+  std::string name = options.variable;
+  if (name.empty()) {
+    for (const char* candidate : {"data", "uvdata"}) {
+      MatVar info(Mat_VarReadInfo(mat.get(), candidate));
+      if (info) {
+        name = candidate;
+        break;
+      }
+    }
+  }
+  if (name.empty()) {
+    std::vector<std::string> arrays;
+    Mat_Rewind(mat.get());
+    while (matvar_t* raw = Mat_VarReadNextInfo(mat.get())) {
+      MatVar info(raw);
+      if (IsNumeric3d(info.get()) && info->name != nullptr) arrays.emplace_back(info->name);
+    }
+    if (arrays.size() != 1) {
+      return Error(Errc::kParse, path + ": no variable 'data' or 'uvdata' and " + std::to_string(arrays.size()) +
+                                     " numeric 3-D arrays; name the GeoPIV-RG variable explicitly");
+    }
+    name = arrays.front();
+  }
+  MatVar var(Mat_VarRead(mat.get(), name.c_str()));
+  if (!var) return Error(Errc::kNotFound, path + ": no variable '" + name + "'");
+  if (!IsNumeric3d(var.get()) || var->data == nullptr) {
+    return Error(Errc::kParse, path + ": variable '" + name +
+                                   "' is not a real numeric 3-D array [patches x (1 + images) x >= 2]");
+  }
+  const std::size_t patches = var->dims[0], columns = var->dims[1], pages = var->dims[2];
+  if (columns < 2 || pages < 2) {
+    return Error(Errc::kParse, path + ": variable '" + name + "' is " + std::to_string(patches) + "x" +
+                                   std::to_string(columns) + "x" + std::to_string(pages) +
+                                   "; expected at least 1 image column after the patch numbers and 2 pages (x, y)");
+  }
+  const int images = static_cast<int>(columns) - 1;
+  const int reference = options.reference_image;
+  const int deformed = options.deformed_image == 0 ? images : options.deformed_image;
+  if (reference < 1 || reference > images || deformed < 1 || deformed > images) {
+    return Error(Errc::kInvalidArgument, path + ": images " + std::to_string(reference) + " and " +
+                                             std::to_string(deformed) + " requested, the file holds 1.." +
+                                             std::to_string(images));
+  }
+  auto at = [&](std::size_t patch, std::size_t column, std::size_t page) {
+    const std::size_t index = patch + patches * (column + columns * page);  // MATLAB is column-major
+    return var->class_type == MAT_C_DOUBLE ? static_cast<const double*>(var->data)[index]
+                                           : static_cast<double>(static_cast<const float*>(var->data)[index]);
+  };
+  PixelField field;
+  field.source = path;
+  field.columns = {"patch"};
+  field.has_displacement = true;
+  const auto ref_col = static_cast<std::size_t>(reference), def_col = static_cast<std::size_t>(deformed);
+  for (std::size_t p = 0; p < patches; ++p) {
+    const Eigen::Vector2d ref_1based(at(p, ref_col, 0), at(p, ref_col, 1));
+    const Eigen::Vector2d def_1based(at(p, def_col, 0), at(p, def_col, 1));
+    if (!ref_1based.allFinite() || !def_1based.allFinite()) {
+      ++field.dropped;
+      continue;
+    }
+    PixelPoint point;
+    point.source_line = static_cast<int>(p + 1);
+    point.pixel = ref_1based - Eigen::Vector2d(1, 1);  // MATLAB's (1, 1) is our (0, 0)
+    point.displacement_px = def_1based - ref_1based;
+    point.fields = {FormatNumber(at(p, 0, 0))};
+    field.points.push_back(std::move(point));
+  }
+  if (field.dropped > 0) field.dropped_reason = std::to_string(field.dropped) + " patches with NaN positions";
+  return field;
+#endif
+}
+
+Status WriteGeoPivMat(const std::string& path, const std::string& variable,
+                      const std::vector<std::vector<double>>& x_1based,
+                      const std::vector<std::vector<double>>& y_1based) {
+#ifndef CAMRIG_WITH_MATIO
+  (void)variable;
+  (void)x_1based;
+  (void)y_1based;
+  return Error(Errc::kUnavailable, path + ": built without matio");
+#else
+  if (x_1based.size() != y_1based.size() || x_1based.empty()) {
+    return Error(Errc::kInvalidArgument, path + ": x and y need the same, non-zero number of patches");
+  }
+  const std::size_t patches = x_1based.size(), images = x_1based.front().size();
+  for (std::size_t p = 0; p < patches; ++p) {
+    if (x_1based[p].size() != images || y_1based[p].size() != images || images == 0) {
+      return Error(Errc::kInvalidArgument, path + ": every patch needs the same number of images");
+    }
+  }
+  const std::size_t columns = images + 1, pages = 3;
+  std::vector<double> data(patches * columns * pages, 0.0);
+  auto at = [&](std::size_t patch, std::size_t column, std::size_t page) -> double& {
+    return data[patch + patches * (column + columns * page)];
+  };
+  for (std::size_t p = 0; p < patches; ++p) {
+    for (std::size_t page = 0; page < pages; ++page) at(p, 0, page) = static_cast<double>(p + 1);
+    for (std::size_t i = 0; i < images; ++i) {
+      at(p, i + 1, 0) = x_1based[p][i];
+      at(p, i + 1, 1) = y_1based[p][i];
+      at(p, i + 1, 2) = 1.0;  // correlation coefficient page
+    }
+  }
+  MatFile mat(Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5));
+  if (!mat) return Error(Errc::kIo, path + ": cannot create .mat file");
+  std::size_t dims[3] = {patches, columns, pages};
+  MatVar var(Mat_VarCreate(variable.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, 3, dims, data.data(), MAT_F_DONT_COPY_DATA));
+  if (!var) return Error(Errc::kInternal, path + ": cannot create variable '" + variable + "'");
+  if (Mat_VarWrite(mat.get(), var.get(), MAT_COMPRESSION_NONE) != 0) {
+    return Error(Errc::kIo, path + ": writing variable '" + variable + "' failed");
+  }
+  return OkStatus();
+#endif
+}
+
+Expected<PixelField> ReadPixelField(const std::string& path, FieldFormat format, const GeoPivOptions& geopiv) {
+  switch (format) {
+    case FieldFormat::kCsv:
+      return ReadPixelCsv(path);
+    case FieldFormat::kDice:
+      return ReadDiceSolution(path);
+    case FieldFormat::kGeoPiv:
+      return ReadGeoPivMat(path, geopiv);
+  }
+  return Error(Errc::kInternal, "unknown field format");
+}
+
+Status WriteWorldCsv(const std::string& path, const PixelField& field,
+                     const std::vector<std::optional<WorldPoint>>& mapped) {
+  if (mapped.size() != field.points.size()) {
+    return Error(Errc::kInternal, "WriteWorldCsv: " + std::to_string(mapped.size()) + " mapped points for " +
+                                      std::to_string(field.points.size()) + " inputs");
+  }
+  std::string out;
+  std::vector<std::string> header;
+  for (const auto& c : field.columns) header.push_back(CsvQuote(c));
+  if (!field.pixel_columns_present) {
+    header.insert(header.end(), {"u_px", "v_px"});
+    if (field.has_displacement) header.insert(header.end(), {"du_px", "dv_px"});
+  }
+  header.insert(header.end(), {"x_mm", "y_mm"});
+  if (field.has_displacement) header.insert(header.end(), {"dx_mm", "dy_mm"});
+  auto append_row = [&out](const std::vector<std::string>& values) {
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      if (i > 0) out.push_back(',');
+      out += values[i];
+    }
+    out.push_back('\n');
+  };
+  append_row(header);
+  for (std::size_t i = 0; i < mapped.size(); ++i) {
+    if (!mapped[i]) continue;
+    const PixelPoint& point = field.points[i];
+    std::vector<std::string> row;
+    for (const auto& f : point.fields) row.push_back(CsvQuote(f));
+    if (!field.pixel_columns_present) {
+      row.push_back(FormatNumber(point.pixel.x()));
+      row.push_back(FormatNumber(point.pixel.y()));
+      if (field.has_displacement) {
+        row.push_back(FormatNumber(point.displacement_px->x()));
+        row.push_back(FormatNumber(point.displacement_px->y()));
+      }
+    }
+    row.push_back(FormatNumber(mapped[i]->position_mm.x()));
+    row.push_back(FormatNumber(mapped[i]->position_mm.y()));
+    if (field.has_displacement) {
+      if (!mapped[i]->displacement_mm) {
+        return Error(Errc::kInternal, "WriteWorldCsv: point " + std::to_string(i) + " has no mapped displacement");
+      }
+      row.push_back(FormatNumber(mapped[i]->displacement_mm->x()));
+      row.push_back(FormatNumber(mapped[i]->displacement_mm->y()));
+    }
+    append_row(row);
+  }
+  return WriteFileAtomic(path, out);
+}
+
+Expected<std::vector<WorldSample>> ReadWorldCsv(const std::string& path) {
+  CAMRIG_ASSIGN_OR_RETURN(const auto lines, ReadLines(path));
+  CAMRIG_ASSIGN_OR_RETURN(const TextTable table, ParseTable(path, lines, 0, /*allow_whitespace=*/false));
+  std::vector<std::string> missing;
+  std::size_t index[4] = {};
+  const char* names[4] = {"x_mm", "y_mm", "dx_mm", "dy_mm"};
+  for (int i = 0; i < 4; ++i) {
+    const auto found = table.Find(names[i]);
+    if (!found) {
+      missing.emplace_back(names[i]);
+    } else {
+      index[i] = *found;
+    }
+  }
+  if (!missing.empty()) {
+    std::string list;
+    for (const auto& m : missing) list += (list.empty() ? "" : ", ") + m;
+    return Error(Errc::kParse, path + ":1: missing column(s) " + list +
+                                   " (merge needs world positions and displacements, as `transform` writes them)");
+  }
+  std::vector<WorldSample> samples;
+  for (const auto& row : table.rows) {
+    WorldSample sample;
+    sample.source_line = row.line;
+    CAMRIG_ASSIGN_OR_RETURN(sample.position_mm.x(), FieldNumber(path, table, row, index[0], true));
+    CAMRIG_ASSIGN_OR_RETURN(sample.position_mm.y(), FieldNumber(path, table, row, index[1], true));
+    CAMRIG_ASSIGN_OR_RETURN(sample.displacement_mm.x(), FieldNumber(path, table, row, index[2], true));
+    CAMRIG_ASSIGN_OR_RETURN(sample.displacement_mm.y(), FieldNumber(path, table, row, index[3], true));
+    samples.push_back(sample);
+  }
+  return samples;
+}
+
+}  // namespace camrig::calib

@@ -1,0 +1,78 @@
+#include "camera/camera.h"
+
+#include <string>
+
+#include "camera/backends.h"
+
+namespace camrig {
+namespace {
+
+// The backends this build has, in the order they are listed in errors.
+std::vector<std::string> AvailableBackends() {
+  std::vector<std::string> backends{"synthetic"};
+#ifdef CAMRIG_WITH_LIBCAMERA
+  backends.push_back("libcamera");
+#endif
+#ifdef CAMRIG_WITH_V4L2
+  backends.push_back("v4l2");
+#endif
+  return backends;
+}
+
+std::string Join(const std::vector<std::string>& words) {
+  std::string out;
+  for (const auto& w : words) out += (out.empty() ? "" : ", ") + w;
+  return out;
+}
+
+}  // namespace
+
+Status ParseCameraSettings(const YamlNode& node, CameraSettings* out) {
+  if (!node.IsMap()) return node.ErrorAt("", "expected a mapping");
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"backend", "id", "width", "height", "frame_rate", "exposure_us",
+                                              "analogue_gain", "colour_gains", "lens_position", "synthetic",
+                                              "libcamera", "v4l2"}));
+  CameraSettings settings;
+  // Every backend name is accepted here; whether this build has it is OpenCamera's question.
+  CAMRIG_RETURN_IF_ERROR(node.GetChoice("backend", {"synthetic", "libcamera", "v4l2"}, &settings.backend, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetOptional("id", &settings.id));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("width", 16, 16384, &settings.width, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("height", 16, 16384, &settings.height, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("frame_rate", 1e-3, 1000.0, &settings.frame_rate, false));
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetInRange("exposure_us", std::int64_t{1}, std::int64_t{60'000'000}, &settings.exposure_us, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("analogue_gain", 1.0, 64.0, &settings.analogue_gain, false));
+  if (node.Has("colour_gains")) {
+    CAMRIG_RETURN_IF_ERROR(node.Get("colour_gains", &settings.colour_gains));
+    if (settings.colour_gains.size() != 2 ||
+        !(settings.colour_gains[0] > 0 && settings.colour_gains[1] > 0 && settings.colour_gains[0] <= 32 &&
+          settings.colour_gains[1] <= 32)) {
+      return node.ErrorAt("colour_gains", "expected [red, blue] gains in (0, 32]");
+    }
+  }
+  if (node.Has("lens_position")) {
+    CAMRIG_RETURN_IF_ERROR(node.GetInRange("lens_position", 0.0, 1000.0, &settings.lens_position, true));
+  }
+  settings.config_file = node.file();
+  settings.config_path = node.path().empty() ? settings.backend : node.path() + "." + settings.backend;
+  if (node.Has(settings.backend)) {
+    settings.backend_options = YAML::Clone(node.raw()[settings.backend]);
+  }
+  *out = std::move(settings);
+  return OkStatus();
+}
+
+Expected<std::unique_ptr<Camera>> OpenCamera(const CameraSettings& settings) {
+  if (settings.backend == "synthetic") return OpenSyntheticCamera(settings);
+#ifdef CAMRIG_WITH_LIBCAMERA
+  if (settings.backend == "libcamera") return OpenLibcameraCamera(settings);
+#endif
+#ifdef CAMRIG_WITH_V4L2
+  if (settings.backend == "v4l2") return OpenV4l2Camera(settings);
+#endif
+  return Error(Errc::kNotFound, "camera backend '" + settings.backend +
+                                    "' is not available in this build (available: " + Join(AvailableBackends()) +
+                                    ")");
+}
+
+}  // namespace camrig

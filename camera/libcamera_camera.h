@@ -1,0 +1,46 @@
+// The libcamera backend (Raspberry Pi camera modules, and whatever else libcamera drives). The sensor
+// streams continuously in the configured mode with fixed exposure; the caller selects frames by their
+// sensor timestamps. Built from one source for libcamera 0.0.3 (Debian 12) through 0.7 (Raspberry Pi
+// OS): the few API differences are behind LIBCAMERA_VERSION_* checks in libcamera_camera.cpp.
+//
+// Config (`camera:` with backend: libcamera):
+//   id:            camera id (as `cam --list` prints it), sensor model (imx219, imx477, ...), or index "0".
+//                  Empty: the only camera (an error if there are several).
+//   libcamera:     optional backend section
+//     rotation:      0 | 180    sensor readout orientation (a module mounted upside down)
+//     buffer_count:  2..16      buffers streamed (default: what libcamera proposes for video)
+//     format:        auto | R8 | YUV420    grey source; auto tries R8, then YUV420 (Y plane)
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "camera/camera.h"
+
+namespace camrig {
+
+struct LibcameraOptions {
+  int rotation = 0;
+  int buffer_count = 0;  // 0: libcamera's proposal
+  std::string format = "auto";
+};
+
+// Reads settings.backend_options (the `libcamera:` section, may be null); errors name file and key.
+Expected<LibcameraOptions> ParseLibcameraOptions(const CameraSettings& settings);
+
+// What the camera manager reports for one camera, for selection and error messages.
+struct LibcameraCameraInfo {
+  std::string id;
+  std::string model;
+};
+
+// Picks the camera `selector` names (exact id, model case-insensitively, or index). The error lists
+// every camera found ("none" when the manager found nothing), so a wrong id in a config is obvious.
+Expected<std::size_t> SelectLibcameraCamera(const std::vector<LibcameraCameraInfo>& found,
+                                            const std::string& selector);
+
+// The libcamera library version this was compiled against, e.g. "0.0.3".
+std::string LibcameraBuildVersion();
+
+}  // namespace camrig

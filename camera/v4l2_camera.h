@@ -1,0 +1,47 @@
+// The V4L2 backend: USB (UVC) cameras and the kernel's vivid test driver. MMAP streaming of a grey
+// format (GREY, Y16, or YUYV reduced to its Y channel), fixed exposure where the device offers manual
+// exposure, kernel buffer timestamps and sequence numbers.
+//
+// Config (`camera:` with backend: v4l2):
+//   id:      device node, default /dev/video0
+//   v4l2:    optional backend section
+//     buffer_count: 2..32      MMAP buffers (default 4)
+//     format:       auto | GREY | Y16 | YUYV    auto takes the first of those the device offers
+//     gain:         integer    V4L2_CID_GAIN in the device's own units (absent: left as is)
+//
+// fd() is the device node: POLLIN while a filled buffer waits. Poll it only while streaming (V4L2
+// reports POLLERR on a device that is not streaming).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "camera/camera.h"
+
+namespace camrig {
+
+struct V4l2Options {
+  int buffer_count = 4;
+  std::string format = "auto";
+  std::optional<std::int64_t> gain;
+};
+
+// Reads settings.backend_options (the `v4l2:` section, may be null); errors name file and key.
+Expected<V4l2Options> ParseV4l2Options(const CameraSettings& settings);
+
+struct V4l2DeviceInfo {
+  std::string path;    // /dev/videoN
+  std::string driver;  // uvcvideo, vivid, ...
+  std::string card;
+  bool video_capture = false;  // single-planar capture with streaming I/O
+};
+
+// Every /dev/video* node that answers VIDIOC_QUERYCAP, sorted by path.
+std::vector<V4l2DeviceInfo> ListV4l2Devices();
+
+// "FourCC" text of a V4L2 pixel format, e.g. "YUYV".
+std::string FourccToString(std::uint32_t fourcc);
+
+}  // namespace camrig

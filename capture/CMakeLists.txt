@@ -1,0 +1,20 @@
+# camrig_capture_core: the node daemon's parts that need neither GPIO nor camera backends (frame
+# selection, encoders, storage guard and spool, writer threads, control API) — unit-tested alone.
+camrig_add_library(camrig_capture_core
+  SOURCES name_template.cpp frame_selector.cpp frame_writer.cpp frame_sink.cpp writer_pool.cpp
+          control_server.cpp
+  PUBLIC_DEPS camrig_common ${OpenCV_LIBS} nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE_DEPS PkgConfig::HTTPLIB)
+
+# camrig_capture: config and daemon core over the gpio/ and camera/ interfaces; camrig-node.
+if(NOT TARGET camrig_gpio OR NOT TARGET camrig_camera)
+  message(STATUS "camrig: capture: camrig_gpio/camrig_camera not there yet; building camrig_capture_core only")
+  return()
+endif()
+camrig_add_library(camrig_capture
+  SOURCES node_config.cpp node_daemon.cpp environment_check.cpp
+  PUBLIC_DEPS camrig_capture_core camrig_gpio camrig_camera)
+target_compile_definitions(camrig_capture PRIVATE CAMRIG_VERSION="${PROJECT_VERSION}")
+
+camrig_add_executable(camrig-node SOURCES main.cpp DEPS camrig_capture CLI11::CLI11)
+install(TARGETS camrig-node RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

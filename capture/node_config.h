@@ -1,0 +1,82 @@
+// The node daemon's configuration (config/node-*.yaml): parsed once into plain structs with defaults,
+// validated with errors that name file:line: key, unknown keys rejected.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <string>
+
+#include "camera/camera.h"
+#include "capture/capture_types.h"
+#include "common/clock.h"
+#include "common/status.h"
+#include "common/yaml_reader.h"
+#include "gpio/gpio.h"
+
+namespace camrig {
+
+struct TriggerConfig {
+  LineConfig line;
+  // Edges within this long of the last accepted one are relay bounce: counted, ignored.
+  int lockout_ms = 20;
+};
+
+struct CaptureConfig {
+  CaptureMode mode = CaptureMode::kStill;
+  int burst_frames = 5;         // burst: frames saved per trigger
+  int max_frame_wait_ms = 1000;  // a trigger with no frame this long after its edge has failed
+  int queue_frames = 16;        // frames waiting for the writers; beyond this they are dropped
+  int writer_threads = 2;
+  int history_frames = 4;       // recent frames kept so an edge read after its frame still finds it
+};
+
+struct StorageConfig {
+  std::string path = "/mnt/camrig";
+  std::string marker = ".camrig-storage";
+  ImageFormat format = ImageFormat::kPng;
+  int png_compression = 1;  // 0..9; 1 is fast and still lossless
+  std::string name_template = "{camera}_{frame:06}";
+};
+
+struct SpoolConfig {
+  std::string path = "/var/spool/camrig";
+  std::int64_t limit_mb = 1024;
+};
+
+struct ControlConfig {
+  std::string listen = "0.0.0.0:8470";
+  std::string address = "0.0.0.0";  // from listen
+  int port = 8470;                   // from listen; 0 = any free port (tests)
+  std::string port_file;             // if set, the bound port is written here (atomically)
+};
+
+struct SessionConfig {
+  // Session used before any POST /session: {date} = YYYYMMDD (UTC), {host}, {camera}.
+  std::string default_name = "unarmed-{date}";
+};
+
+struct NodeConfig {
+  std::string source_file;
+  std::string camera_id;
+  std::string host;
+  CameraSettings camera;
+  TriggerConfig trigger;
+  CaptureConfig capture;
+  StorageConfig storage;
+  SpoolConfig spool;
+  ControlConfig control;
+  SessionConfig session;
+  std::string log_level = "info";
+};
+
+Expected<NodeConfig> LoadNodeConfig(const std::string& path);
+Expected<NodeConfig> ParseNodeConfig(const YamlNode& root);
+
+// The config as JSON, for the session manifest.
+nlohmann::json NodeConfigToJson(const NodeConfig& config);
+
+// The default session name for the given UTC time.
+Expected<std::string> DefaultSessionName(const NodeConfig& config, Nanos realtime);
+
+}  // namespace camrig

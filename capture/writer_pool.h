@@ -1,0 +1,85 @@
+// The writer threads behind the poll loop: a bounded queue of kept frames (full -> the frame is
+// dropped and counted, the loop never waits for a disk), encoded and written through FrameSink.
+// Manifests and spool drains are queued beside the frames and never dropped.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "capture/frame_sink.h"
+#include "capture/frame_writer.h"
+#include "common/unique_fd.h"
+
+namespace camrig {
+
+struct WriterOptions {
+  int threads = 2;
+  std::size_t queue_frames = 16;
+  ImageFormat format = ImageFormat::kPng;
+  int png_compression = 1;
+};
+
+// A frame the writers have finished with (written, spooled or dropped).
+struct WriteCompletion {
+  std::uint64_t session_generation = 0;
+  std::uint64_t trigger_index = 0;
+  bool written = false;
+};
+
+class WriterPool {
+ public:
+  WriterPool(const WriterOptions& options, FrameSink* sink);
+  ~WriterPool();
+  WriterPool(const WriterPool&) = delete;
+  WriterPool& operator=(const WriterPool&) = delete;
+
+  Status Start();
+
+  // False if the queue is full: the caller counts the frame as dropped.
+  bool TrySubmit(FrameRecord&& record, std::uint64_t session_generation);
+  void SubmitManifest(std::string session, std::string camera_id, std::string text);
+  // Asks one writer to move spooled files to storage (coalesced while one is pending).
+  void RequestDrain();
+
+  // Readable when completions are waiting.
+  int completion_fd() const { return completion_fd_.get(); }
+  void TakeCompletions(std::vector<WriteCompletion>* out);
+
+  std::size_t queue_depth() const;  // frames queued or being written
+
+  // Writes everything queued, then joins the threads.
+  void Finish();
+
+ private:
+  struct FrameJob {
+    FrameRecord record;
+    std::uint64_t session_generation = 0;
+  };
+  struct ManifestJob {
+    std::string session, camera_id, text;
+  };
+
+  void Run();
+  void Complete(const WriteCompletion& completion);
+
+  WriterOptions options_;
+  FrameSink* sink_;
+  UniqueFd completion_fd_;
+  std::vector<std::thread> threads_;
+
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<FrameJob> frames_;
+  std::deque<ManifestJob> manifests_;
+  bool drain_requested_ = false;
+  bool stopping_ = false;
+  std::size_t in_progress_ = 0;
+  std::vector<WriteCompletion> completions_;
+};
+
+}  // namespace camrig

@@ -1,0 +1,288 @@
+#include "trigger/verify.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "common/atomic_file.h"
+#include "trigger/cli.h"
+
+namespace camrig {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using nlohmann::json;
+
+constexpr int kWidth = 64;
+constexpr int kHeight = 48;
+constexpr std::int64_t kRealtimeBase = 1'700'000'000'000'000'000;
+constexpr std::int64_t kMonotonicBase = 5'000'000'000;
+constexpr std::int64_t kPeriod = 500'000'000;  // 2 Hz triggers
+
+void WriteText(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+// Builds the session tree a set of nodes would write (docs/contracts.md), frame by frame, with
+// known timestamps: camera c sees trigger t's edge c microseconds late, and its frame 2 ms + c * 100 us
+// after the edge.
+class SessionBuilder {
+ public:
+  SessionBuilder(const fs::path& storage, std::string session) : session_(std::move(session)) {
+    dir_ = storage / session_;
+    fs::create_directories(dir_);
+  }
+  const fs::path& dir() const { return dir_; }
+  fs::path CameraDir(const std::string& camera) const { return dir_ / camera; }
+
+  void AddCamera(const std::string& camera, int camera_number, int triggers) {
+    fs::create_directories(CameraDir(camera));
+    for (int t = 0; t < triggers; ++t) AddFrame(camera, camera_number, t, t);
+    WriteManifest(camera, triggers, triggers);
+  }
+
+  void AddFrame(const std::string& camera, int camera_number, int frame, int trigger) {
+    char stem[64];
+    std::snprintf(stem, sizeof stem, "%s_%06d", camera.c_str(), frame);
+    cv::Mat image(kHeight, kWidth, CV_8UC1, cv::Scalar(frame * 10 % 256));
+    ASSERT_TRUE(cv::imwrite((CameraDir(camera) / (std::string(stem) + ".png")).string(), image));
+    const std::int64_t edge_mono = kMonotonicBase + trigger * kPeriod + camera_number * 1000;
+    const std::int64_t e2f = 2'000'000 + camera_number * 100'000;
+    const std::int64_t edge_real = kRealtimeBase + trigger * kPeriod + camera_number * 1000;
+    json sidecar = {{"camrig_sidecar", 1},
+                    {"camera_id", camera},
+                    {"host", "node" + std::to_string(camera_number)},
+                    {"session", session_},
+                    {"frame_index", frame},
+                    {"trigger_index", trigger},
+                    {"trigger_sequence", trigger + 1},
+                    {"burst_index", 0},
+                    {"mode", "still"},
+                    {"edge_timestamp_ns", edge_mono},
+                    {"sensor_timestamp_ns", edge_mono + e2f},
+                    {"edge_to_frame_ns", e2f},
+                    {"edge_realtime_ns", edge_real},
+                    {"sensor_realtime_ns", edge_real + e2f},
+                    {"sensor_sequence", 100 + frame},
+                    {"exposure_us", 5000},
+                    {"analogue_gain", 1.0},
+                    {"frame_duration_ns", 100'000'000},
+                    {"width", kWidth},
+                    {"height", kHeight},
+                    {"bit_depth", 8},
+                    {"format", "png"},
+                    {"file", std::string(stem) + ".png"},
+                    {"spooled", false},
+                    {"counters", Counters(trigger + 1, frame + 1)}};
+    WriteText(CameraDir(camera) / (std::string(stem) + ".json"), sidecar.dump(2));
+  }
+
+  void WriteManifest(const std::string& camera, int triggers, int saved) {
+    json manifest = {{"camrig_manifest", 1}, {"camera_id", camera},     {"host", "node"},
+                     {"session", session_},  {"stopped", true},         {"config", json::object()},
+                     {"counters", Counters(triggers, saved)},           {"frames_saved", saved}};
+    WriteText(CameraDir(camera) / "manifest.json", manifest.dump(2));
+  }
+
+  static json Counters(int triggers, int saved) {
+    return {{"triggers", triggers}, {"saved", saved},         {"spooled", 0},     {"dropped", 0},
+            {"locked_out", 0},      {"missed_edges", 0},      {"sensor_drops", 0}};
+  }
+
+ private:
+  std::string session_;
+  fs::path dir_;
+};
+
+class VerifyTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() /
+            ("camrig-verify-" + std::to_string(getpid()) + "-" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(root_);
+    builder_ = std::make_unique<SessionBuilder>(root_, "slope-01");
+    for (int c = 0; c < 4; ++c) builder_->AddCamera("cam" + std::to_string(c), c, 5);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+
+  VerifyReport Verify(VerifyOptions options = {}) {
+    Expected<VerifyReport> report = VerifySession(builder_->dir().string(), options);
+    EXPECT_TRUE(report.ok()) << report.error().message();
+    return report.ok() ? *report : VerifyReport{};
+  }
+
+  static std::string AllProblems(const VerifyReport& report) {
+    std::string all;
+    for (const std::string& p : report.problems) all += p + "\n";
+    return all;
+  }
+
+  fs::path root_;
+  std::unique_ptr<SessionBuilder> builder_;
+};
+
+TEST_F(VerifyTest, CompleteSessionPasses) {
+  VerifyOptions options;
+  options.expected_cameras = {"cam0", "cam1", "cam2", "cam3"};
+  options.expected_triggers = 5;
+  const VerifyReport report = Verify(options);
+  EXPECT_TRUE(report.ok()) << AllProblems(report);
+  EXPECT_EQ(report.cameras.size(), 4u);
+  EXPECT_EQ(report.triggers, 5);
+  EXPECT_EQ(report.frames, 20);
+  // Truth from the builder: edges 0..3 us apart, frames 2.0..2.3 ms after their edges.
+  EXPECT_DOUBLE_EQ(report.edge_spread_us.max_us, 3.0);
+  EXPECT_DOUBLE_EQ(report.sensor_spread_us.max_us, 303.0);
+  EXPECT_DOUBLE_EQ(report.edge_to_frame_us.min_us, 2000.0);
+  EXPECT_DOUBLE_EQ(report.edge_to_frame_us.max_us, 2300.0);
+  EXPECT_THAT(FormatVerifyReport(report), HasSubstr("OK"));
+  EXPECT_TRUE(VerifyReportToJson(report)["ok"].get<bool>());
+}
+
+TEST_F(VerifyTest, MissingImageIsNamed) {
+  fs::remove(builder_->CameraDir("cam2") / "cam2_000003.png");
+  const VerifyReport report = Verify();
+  EXPECT_FALSE(report.ok());
+  EXPECT_THAT(AllProblems(report), HasSubstr("cam2/cam2_000003.png: missing"));
+}
+
+TEST_F(VerifyTest, MissingSidecarIsNamed) {
+  fs::remove(builder_->CameraDir("cam1") / "cam1_000002.json");
+  const VerifyReport report = Verify();
+  EXPECT_FALSE(report.ok());
+  const std::string problems = AllProblems(report);
+  EXPECT_THAT(problems, HasSubstr("cam1/cam1_000002.png: no sidecar"));
+  EXPECT_THAT(problems, HasSubstr("cam1: frame_index 2 missing"));
+}
+
+TEST_F(VerifyTest, TruncatedPngIsNamed) {
+  const fs::path png = builder_->CameraDir("cam3") / "cam3_000001.png";
+  fs::resize_file(png, fs::file_size(png) / 2);
+  const VerifyReport report = Verify();
+  EXPECT_FALSE(report.ok());
+  EXPECT_THAT(AllProblems(report), HasSubstr("cam3/cam3_000001.png: does not decode"));
+}
+
+TEST_F(VerifyTest, WrongImageSizeIsNamed) {
+  const fs::path png = builder_->CameraDir("cam0") / "cam0_000004.png";
+  ASSERT_TRUE(cv::imwrite(png.string(), cv::Mat(10, 20, CV_8UC1, cv::Scalar(0))));
+  const VerifyReport report = Verify();
+  EXPECT_THAT(AllProblems(report), HasSubstr("cam0/cam0_000004.png: is 20x10, sidecar says 64x48"));
+}
+
+TEST_F(VerifyTest, MissingTriggerOnOneCameraIsNamed) {
+  // cam1 never saw trigger 2: its frames are renumbered 0..3 with triggers 0 1 3 4.
+  const fs::path dir = builder_->CameraDir("cam1");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const int triggers[] = {0, 1, 3, 4};
+  for (int f = 0; f < 4; ++f) builder_->AddFrame("cam1", 1, f, triggers[f]);
+  builder_->WriteManifest("cam1", 4, 4);
+  const VerifyReport report = Verify();
+  EXPECT_FALSE(report.ok());
+  EXPECT_THAT(AllProblems(report), HasSubstr("cam1: no frame for trigger 2"));
+}
+
+TEST_F(VerifyTest, MalformedSidecarIsNamed) {
+  WriteText(builder_->CameraDir("cam0") / "cam0_000001.json", "{\"camrig_sidecar\": 1, \"camera_id\": ");
+  const VerifyReport report = Verify();
+  EXPECT_FALSE(report.ok());
+  EXPECT_THAT(AllProblems(report), HasSubstr("cam0/cam0_000001.json: malformed JSON"));
+}
+
+TEST_F(VerifyTest, SidecarWithWrongTypeIsNamed) {
+  const fs::path path = builder_->CameraDir("cam2") / "cam2_000000.json";
+  json sidecar = json::parse(*ReadFileToString(path.string()));
+  sidecar["trigger_index"] = "zero";
+  WriteText(path, sidecar.dump());
+  const VerifyReport report = Verify();
+  EXPECT_THAT(AllProblems(report), HasSubstr("cam2/cam2_000000.json: key 'trigger_index' is not an integer"));
+}
+
+TEST_F(VerifyTest, DroppedFramesAndMissedEdgesFail) {
+  json manifest = json::parse(*ReadFileToString((builder_->CameraDir("cam3") / "manifest.json").string()));
+  manifest["counters"]["dropped"] = 2;
+  manifest["counters"]["missed_edges"] = 1;
+  manifest["counters"]["failed_triggers"] = 3;
+  WriteText(builder_->CameraDir("cam3") / "manifest.json", manifest.dump());
+  const std::string problems = AllProblems(Verify());
+  EXPECT_THAT(problems, HasSubstr("cam3/manifest.json: 2 frames dropped"));
+  EXPECT_THAT(problems, HasSubstr("cam3/manifest.json: 1 trigger edges missed"));
+  EXPECT_THAT(problems, HasSubstr("cam3/manifest.json: 3 triggers failed"));
+}
+
+TEST_F(VerifyTest, TriggersWithoutFramesFail) {
+  builder_->WriteManifest("cam0", 6, 5);  // the node counted a sixth trigger but saved nothing for it
+  EXPECT_THAT(AllProblems(Verify()), HasSubstr("cam0/manifest.json: 6 triggers counted but frames for 5"));
+}
+
+TEST_F(VerifyTest, ExpectedTriggersAndCamerasAreChecked) {
+  VerifyOptions options;
+  options.expected_cameras = {"cam0", "cam1", "cam2", "cam3", "cam4"};
+  options.expected_triggers = 6;
+  const std::string problems = AllProblems(Verify(options));
+  EXPECT_THAT(problems, HasSubstr("cam4/: camera folder missing"));
+  EXPECT_THAT(problems, HasSubstr("trigger 5: no camera has a frame"));
+}
+
+TEST_F(VerifyTest, OutOfSyncTriggerIsNamed) {
+  // cam2's frame for trigger 3 came a whole second later.
+  const fs::path path = builder_->CameraDir("cam2") / "cam2_000003.json";
+  json sidecar = json::parse(*ReadFileToString(path.string()));
+  sidecar["sensor_realtime_ns"] = sidecar["sensor_realtime_ns"].get<std::int64_t>() + kNanosPerSecond;
+  sidecar["edge_realtime_ns"] = sidecar["edge_realtime_ns"].get<std::int64_t>() + 5 * kNanosPerMilli;
+  WriteText(path, sidecar.dump());
+  const std::string problems = AllProblems(Verify());
+  EXPECT_THAT(problems, HasSubstr("trigger 3: frame times differ"));
+  EXPECT_THAT(problems, HasSubstr("trigger 3: edge times differ"));
+  EXPECT_THAT(problems, HasSubstr("cam2"));
+}
+
+TEST_F(VerifyTest, LeftoverTemporaryAndSpoolFilesFail) {
+  WriteText(builder_->CameraDir("cam1") / ".cam1_000005.png.tmp1234", "partial");
+  const fs::path spool = root_ / "spool";
+  fs::create_directories(spool / "slope-01" / "cam1");
+  WriteText(spool / "slope-01" / "cam1" / "cam1_000009.png", "x");
+  VerifyOptions options;
+  options.spool_dirs = {spool.string()};
+  const std::string problems = AllProblems(Verify(options));
+  EXPECT_THAT(problems, HasSubstr("cam1/.cam1_000005.png.tmp1234: unfinished temporary file"));
+  EXPECT_THAT(problems, HasSubstr("cam1_000009.png: left in the spool"));
+}
+
+TEST_F(VerifyTest, NotADirectoryIsAnError) {
+  Expected<VerifyReport> report = VerifySession((root_ / "nope").string(), {});
+  ASSERT_FALSE(report.ok());
+  EXPECT_THAT(report.error().message(), HasSubstr("nope"));
+}
+
+// The CLI's exit codes: 0 complete, 1 incomplete, 2 unreadable.
+int RunCli(const std::vector<std::string>& args) {
+  CLI::App app("camrig");
+  int exit_code = -1;
+  trigger::AddVerifyCommand(app, exit_code);
+  std::vector<std::string> argv_storage(args);
+  argv_storage.insert(argv_storage.begin(), "camrig");
+  std::vector<char*> argv;
+  for (std::string& a : argv_storage) argv.push_back(a.data());
+  app.parse(static_cast<int>(argv.size()), argv.data());
+  return exit_code;
+}
+
+TEST_F(VerifyTest, CliExitCodes) {
+  EXPECT_EQ(RunCli({"verify", builder_->dir().string(), "--expect-triggers", "5"}), 0);
+  EXPECT_EQ(RunCli({"verify", builder_->dir().string(), "--json"}), 0);
+  fs::remove(builder_->CameraDir("cam0") / "cam0_000000.png");
+  EXPECT_EQ(RunCli({"verify", builder_->dir().string()}), 1);
+  EXPECT_EQ(RunCli({"verify", (root_ / "missing-session").string()}), 2);
+}
+
+}  // namespace
+}  // namespace camrig

@@ -1,0 +1,91 @@
+#include <iostream>
+
+#include "capture/name_template.h"
+#include "trigger/cli.h"
+#include "trigger/node_client.h"
+#include "trigger/rig_config.h"
+
+namespace camrig::trigger {
+namespace {
+
+struct NodeFlags {
+  std::string rig = DefaultRigPath();
+  std::string session;
+  bool json = false;
+};
+
+int RunStatus(const NodeFlags& flags) {
+  Expected<RigConfig> rig = LoadRigConfig(flags.rig);
+  if (!rig.ok()) {
+    std::cerr << "camrig status: " << rig.error().message() << "\n";
+    return 2;
+  }
+  const std::vector<NodeStatusRow> rows = QueryRigStatus(*rig);
+  int unhealthy = 0;
+  for (const NodeStatusRow& row : rows) unhealthy += row.healthy() ? 0 : 1;
+  if (flags.json) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const NodeStatusRow& row : rows) {
+      out.push_back({{"name", row.node.name},
+                     {"camera_id", row.node.camera_id},
+                     {"control", row.node.control},
+                     {"reachable", row.reachable},
+                     {"healthy", row.healthy()},
+                     {"error", row.error},
+                     {"status", row.status}});
+    }
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::cout << FormatStatusTable(rows);
+    if (unhealthy > 0) {
+      std::cout << unhealthy << " of " << rows.size() << " nodes down or without storage\n";
+    } else {
+      std::cout << "all " << rows.size() << " nodes up, storage present\n";
+    }
+  }
+  return unhealthy > 0 ? 1 : 0;
+}
+
+int RunArm(const NodeFlags& flags) {
+  if (const Status name = CheckSessionName(flags.session); !name.ok()) {
+    std::cerr << "camrig arm: " << name.error().message() << "\n";
+    return 2;
+  }
+  Expected<RigConfig> rig = LoadRigConfig(flags.rig);
+  if (!rig.ok()) {
+    std::cerr << "camrig arm: " << rig.error().message() << "\n";
+    return 2;
+  }
+  int failed = 0;
+  for (const ArmResult& result : ArmRig(*rig, flags.session)) {
+    std::cout << result.node.name << " (" << result.node.camera_id << "): " << (result.ok ? "" : "FAILED: ")
+              << result.message << "\n";
+    failed += result.ok ? 0 : 1;
+  }
+  if (failed > 0) {
+    std::cout << failed << " of " << rig->nodes.size() << " nodes not armed for session " << flags.session << "\n";
+    return 1;
+  }
+  std::cout << "session " << flags.session << " armed on " << rig->nodes.size() << " nodes\n";
+  return 0;
+}
+
+}  // namespace
+
+void AddStatusCommand(CLI::App& app, int& exit_code) {
+  auto flags = std::make_shared<NodeFlags>();
+  CLI::App* command = app.add_subcommand("status", "Show every node's state, storage and counters");
+  command->add_option("--rig", flags->rig, "Rig config")->capture_default_str();
+  command->add_flag("--json", flags->json, "As JSON");
+  command->callback([flags, &exit_code] { exit_code = RunStatus(*flags); });
+}
+
+void AddArmCommand(CLI::App& app, int& exit_code) {
+  auto flags = std::make_shared<NodeFlags>();
+  CLI::App* command = app.add_subcommand("arm", "Start a session on every node (counters restart at 0)");
+  command->add_option("session", flags->session, "Session name")->required();
+  command->add_option("--rig", flags->rig, "Rig config")->capture_default_str();
+  command->callback([flags, &exit_code] { exit_code = RunArm(*flags); });
+}
+
+}  // namespace camrig::trigger

@@ -1,0 +1,84 @@
+#include <filesystem>
+#include <iostream>
+
+#include "trigger/cli.h"
+#include "trigger/rig_config.h"
+#include "trigger/verify.h"
+
+namespace camrig::trigger {
+namespace {
+
+struct VerifyFlags {
+  std::string session;
+  std::string rig;
+  bool json = false;
+  bool no_decode = false;
+  int expect_triggers = -1;
+  double max_edge_spread_us = -1;
+  double max_sensor_spread_us = -1;
+  double max_edge_to_frame_ms = -1;
+  std::vector<std::string> spool_dirs;
+};
+
+int RunVerify(const VerifyFlags& flags) {
+  VerifyOptions options;
+  std::string dir = flags.session;
+  if (!flags.rig.empty()) {
+    Expected<RigConfig> rig = LoadRigConfig(flags.rig);
+    if (!rig.ok()) {
+      std::cerr << "camrig verify: " << rig.error().message() << "\n";
+      return 2;
+    }
+    options.tolerances = rig->verify;
+    for (const RigNode& node : rig->nodes) options.expected_cameras.push_back(node.camera_id);
+    // A bare session name is looked up on the share.
+    if (!std::filesystem::is_directory(dir) && dir.find('/') == std::string::npos) {
+      dir = rig->storage_path + "/" + dir;
+    }
+  }
+  if (flags.max_edge_spread_us >= 0) options.tolerances.max_edge_spread_us = flags.max_edge_spread_us;
+  if (flags.max_sensor_spread_us >= 0) options.tolerances.max_sensor_spread_us = flags.max_sensor_spread_us;
+  if (flags.max_edge_to_frame_ms >= 0) options.tolerances.max_edge_to_frame_ms = flags.max_edge_to_frame_ms;
+  options.expected_triggers = flags.expect_triggers;
+  options.decode_images = !flags.no_decode;
+  options.spool_dirs = flags.spool_dirs;
+
+  Expected<VerifyReport> report = VerifySession(dir, options);
+  if (!report.ok()) {
+    std::cerr << "camrig verify: " << report.error().message() << "\n";
+    return 2;
+  }
+  if (flags.json) {
+    std::cout << VerifyReportToJson(*report).dump(2) << "\n";
+  } else {
+    std::cout << FormatVerifyReport(*report);
+  }
+  return report->ok() ? 0 : 1;
+}
+
+}  // namespace
+
+void AddVerifyCommand(CLI::App& app, int& exit_code) {
+  auto flags = std::make_shared<VerifyFlags>();
+  CLI::App* command = app.add_subcommand(
+      "verify", "Check a session folder: every frame complete, every camera has every trigger, in sync");
+  command->add_option("session", flags->session, "Session folder (or a session name on the rig's storage)")
+      ->required();
+  command->add_option("--rig", flags->rig, "Rig config: expected cameras, tolerances, storage path");
+  command->add_flag("--json", flags->json, "Report as JSON");
+  command->add_flag("--no-decode", flags->no_decode, "Do not decode images (only check they exist)");
+  command->add_option("--expect-triggers", flags->expect_triggers, "Number of triggers that were fired")
+      ->check(CLI::NonNegativeNumber);
+  command->add_option("--max-edge-spread-us", flags->max_edge_spread_us,
+                      "Largest spread of edge times across cameras")
+      ->check(CLI::NonNegativeNumber);
+  command->add_option("--max-sensor-spread-us", flags->max_sensor_spread_us,
+                      "Largest spread of frame times across cameras")
+      ->check(CLI::NonNegativeNumber);
+  command->add_option("--max-edge-to-frame-ms", flags->max_edge_to_frame_ms, "Largest |frame - edge| delay")
+      ->check(CLI::NonNegativeNumber);
+  command->add_option("--spool", flags->spool_dirs, "Node spool roots to check for leftovers");
+  command->callback([flags, &exit_code] { exit_code = RunVerify(*flags); });
+}
+
+}  // namespace camrig::trigger

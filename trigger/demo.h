@@ -1,0 +1,30 @@
+// `camrig demo`: a whole rig on this machine (trigger/local_rig.h): four camrig-node processes with
+// synthetic cameras in a 2x2 arrangement over one speckled plane with a known displacement field, a
+// fake GPIO bus and a local share. It waits until every node is ready, arms a session, fires the
+// triggers, stops the nodes and verifies the session.
+#pragma once
+
+#include <atomic>
+#include <string>
+
+namespace camrig {
+
+struct DemoOptions {
+  std::string out_dir = "camrig-demo";
+  std::string node_binary;  // empty: next to this binary's build tree, then PATH
+  std::string session = "demo";
+  int triggers = 10;
+  double rate_hz = 2.0;
+  double width_ms = 20.0;
+  int width = 820;  // per camera; the Pi v2 sensor (3280x2464) binned by 4
+  int height = 616;
+  double frame_rate = 10.0;
+  double ready_timeout_s = 60.0;
+  bool verbose = false;
+};
+
+// Returns the exit code: 0 when the session verified complete and in sync, 1 otherwise. Every node
+// process started is stopped before this returns, also on errors and when *stop is set (Ctrl-C).
+int RunDemo(const DemoOptions& options, const std::atomic<bool>* stop);
+
+}  // namespace camrig

@@ -1,0 +1,96 @@
+#include "trigger/fire.h"
+
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+
+namespace camrig {
+
+RealtimeSetup EnterRealtime() {
+  RealtimeSetup setup;
+  setup.requested = true;
+  sched_param param{};
+  param.sched_priority = 50;
+  if (sched_setscheduler(0, SCHED_FIFO, &param) == 0) {
+    setup.fifo = true;
+  } else {
+    setup.note += std::string("SCHED_FIFO refused (") + std::strerror(errno) + ")";
+  }
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
+    setup.locked = true;
+  } else {
+    setup.note += std::string(setup.note.empty() ? "" : "; ") + "mlockall refused (" + std::strerror(errno) + ")";
+  }
+  return setup;
+}
+
+Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, bool realtime,
+                              const std::atomic<bool>* stop, Nanos lead) {
+  CAMRIG_RETURN_IF_ERROR(ValidatePulsePlan(plan));
+  FireResult result;
+  if (realtime) result.realtime = EnterRealtime();
+  CAMRIG_ASSIGN_OR_RETURN(std::unique_ptr<OutputLine> output, OpenOutputLine(line));
+  MonotonicWaiter waiter(stop);
+  result.start = MonotonicNow() + lead;
+  const std::vector<LevelChange> schedule = BuildSchedule(plan, result.start);
+  CAMRIG_ASSIGN_OR_RETURN(result.train, RunSchedule(*output, waiter, schedule));
+  result.error_us = SummarizeDriveErrors(result.train.drives);
+  std::vector<DriveRecord> rising;
+  for (const DriveRecord& d : result.train.drives) {
+    if (d.planned.high) rising.push_back(d);
+  }
+  result.rising_error_us = SummarizeDriveErrors(rising);
+  return result;
+}
+
+std::string FormatFireResult(const FireResult& result) {
+  char line[256];
+  std::string out;
+  std::snprintf(line, sizeof line, "fired %d pulse%s%s\n", result.train.pulses_fired,
+                result.train.pulses_fired == 1 ? "" : "s",
+                result.train.interrupted ? " (interrupted: line left low)" : "");
+  out += line;
+  auto row = [&](const char* what, const TimingSummary& s) {
+    if (s.samples == 0) return;
+    std::snprintf(line, sizeof line, "  %s vs schedule (us, %zu): min %.1f  median %.1f  max %.1f  p99 %.1f\n",
+                  what, s.samples, s.min_us, s.median_us, s.max_us, s.p99_us);
+    out += line;
+  };
+  row("drive error, all edges", result.error_us);
+  row("drive error, rising edges", result.rising_error_us);
+  if (result.realtime.requested) {
+    if (result.realtime.fifo && result.realtime.locked) {
+      out += "  real-time: SCHED_FIFO and mlockall\n";
+    } else {
+      out += "  real-time: " + result.realtime.note + " - timing without real-time priority\n";
+    }
+  }
+  return out;
+}
+
+nlohmann::json FireResultToJson(const FireResult& result) {
+  auto timing = [](const TimingSummary& s) {
+    return nlohmann::json{{"samples", s.samples}, {"min_us", s.min_us}, {"median_us", s.median_us},
+                          {"max_us", s.max_us}, {"p99_us", s.p99_us}};
+  };
+  nlohmann::json drives = nlohmann::json::array();
+  for (const DriveRecord& d : result.train.drives) {
+    drives.push_back({{"pulse", d.planned.pulse}, {"high", d.planned.high}, {"deadline_ns", d.planned.deadline},
+                      {"driven_ns", d.driven}});
+  }
+  return {{"pulses_fired", result.train.pulses_fired},
+          {"interrupted", result.train.interrupted},
+          {"start_ns", result.start},
+          {"error", timing(result.error_us)},
+          {"rising_error", timing(result.rising_error_us)},
+          {"realtime", {{"requested", result.realtime.requested},
+                        {"sched_fifo", result.realtime.fifo},
+                        {"mlockall", result.realtime.locked},
+                        {"note", result.realtime.note}}},
+          {"drives", drives}};
+}
+
+}  // namespace camrig

@@ -1,0 +1,388 @@
+#include "trigger/local_rig.h"
+
+#include <fcntl.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <sstream>
+
+#include "common/atomic_file.h"
+#include "common/clock.h"
+#include "gpio/fake_bus.h"
+#include "trigger/node_client.h"
+
+namespace camrig {
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kOutMarker = ".camrig-demo";
+constexpr const char* kStorageMarker = ".camrig-storage";
+
+std::string DescribeExit(int status) {
+  if (WIFEXITED(status)) return "exited with status " + std::to_string(WEXITSTATUS(status));
+  if (WIFSIGNALED(status)) return std::string("killed by ") + strsignal(WTERMSIG(status));
+  return "ended";
+}
+
+std::int64_t CounterOf(const nlohmann::json& status, const char* key) {
+  const auto pointer = nlohmann::json::json_pointer(std::string("/counters/") + key);
+  if (!status.contains(pointer) || !status.at(pointer).is_number_integer()) return -1;
+  return status.at(pointer).get<std::int64_t>();
+}
+
+std::string RigYaml(const LocalRigPaths& paths, const std::vector<RigNode>& nodes) {
+  std::ostringstream y;
+  y << "# A rig on this machine, written by camrig (demo/bench); valid while its nodes run.\n"
+    << "name: camrig-local\nnodes:\n";
+  for (const RigNode& n : nodes) {
+    y << "  - {name: " << n.name << ", camera_id: " << n.camera_id << ", control: \"" << n.control << "\"}\n";
+  }
+  y << "output:\n  backend: fake\n  bus_path: " << paths.bus.string() << "\n  line: " << kLocalTriggerLine << "\n"
+    << "storage:\n  path: " << paths.storage.string() << "\n";
+  return y.str();
+}
+
+// Refuses a non-empty directory that is not ours; clears our own folders from an earlier run.
+Status PrepareOutDir(const LocalRigPaths& paths) {
+  std::error_code ec;
+  if (fs::exists(paths.out, ec)) {
+    if (!fs::is_directory(paths.out, ec)) return Error(Errc::kInvalidArgument, paths.out.string() + ": not a directory");
+    if (!fs::is_empty(paths.out, ec) && !fs::exists(paths.out / kOutMarker)) {
+      return Error(Errc::kInvalidArgument, paths.out.string() + ": exists and is not a camrig demo directory (no " +
+                                               kOutMarker + "); choose another --out");
+    }
+    if (fs::exists(paths.bus)) CAMRIG_RETURN_IF_ERROR(RemoveFakeBus(paths.bus.string()));
+    for (const fs::path& p : {paths.storage, paths.nodes, paths.logs, paths.run, paths.spool}) {
+      fs::remove_all(p, ec);
+      if (ec) return Error(Errc::kIo, "clearing " + p.string() + ": " + ec.message());
+    }
+  }
+  for (const fs::path& p : {paths.out, paths.storage, paths.nodes, paths.logs, paths.run, paths.spool}) {
+    CAMRIG_RETURN_IF_ERROR(MakeDirectories(p.string()));
+  }
+  CAMRIG_RETURN_IF_ERROR(WriteFileAtomic((paths.out / kOutMarker).string(), "camrig local rig output\n"));
+  CAMRIG_RETURN_IF_ERROR(WriteFileAtomic((paths.storage / kStorageMarker).string(), "camrig local storage\n"));
+  return OkStatus();
+}
+
+}  // namespace
+
+LocalRig::LocalRig(LocalRigOptions options, const std::atomic<bool>* stop)
+    : options_(std::move(options)), stop_(stop) {
+  std::error_code ec;
+  const fs::path out = fs::absolute(options_.out_dir, ec).lexically_normal();
+  paths_ = {out, out / "bus", out / "storage", out / "nodes", out / "logs", out / "run", out / "spool"};
+  // The fake bus holds unix sockets (BUS/LINE.d/PID-N.sock), whose paths are limited to 107 bytes.
+  if (paths_.bus.string().size() > 70) {
+    paths_.bus = fs::temp_directory_path() / ("camrig-bus-" + std::to_string(getpid()));
+  }
+  for (int row = 0; row < options_.rows; ++row) {
+    for (int col = 0; col < options_.cols; ++col) {
+      const int i = row * options_.cols + col;
+      cameras_.push_back({"cam" + std::to_string(i), "local-node" + std::to_string(i),
+                          kLocalPlaneWidthMm * (col + 0.5) / options_.cols,
+                          kLocalPlaneHeightMm * (row + 0.5) / options_.rows});
+    }
+  }
+  // Straight down from where one camera's view covers its grid cell enlarged by `overlap`, with the
+  // Pi camera v2's lens (3.04 mm focal length, 1.12 um pixels at 3280 px, scaled to `width`).
+  const double focal_px = 3.04 / 1.12e-3 * options_.width / 3280.0;
+  const double half_w = kLocalPlaneWidthMm / options_.cols / 2 * (1 + options_.overlap);
+  const double half_h = kLocalPlaneHeightMm / options_.rows / 2 * (1 + options_.overlap);
+  standoff_mm_ = std::max(half_w * focal_px / (options_.width / 2.0), half_h * focal_px / (options_.height / 2.0));
+
+  rig_.name = "camrig-local";
+  rig_.output.backend = "fake";
+  rig_.output.bus_path = paths_.bus.string();
+  rig_.output.line = kLocalTriggerLine;
+  rig_.storage_path = paths_.storage.string();
+  rig_.http_timeout_ms = 1000;
+}
+
+LocalRig::~LocalRig() {
+  Stop(5 * kNanosPerSecond);
+  if (bus_created_) {
+    const Status removed = RemoveFakeBus(paths_.bus.string());  // nobody listens any more
+    (void)removed;
+  }
+}
+
+std::string LocalRig::NodeConfigYaml(const LocalCamera& camera) const {
+  std::ostringstream y;
+  y << "# local rig node " << camera.camera_id << ": written by camrig (demo/bench)\n"
+    << "camera_id: " << camera.camera_id << "\n"
+    << "host: " << camera.host << "\n"
+    << "camera:\n"
+    << "  backend: synthetic\n"
+    << "  width: " << options_.width << "\n"
+    << "  height: " << options_.height << "\n"
+    << "  frame_rate: " << options_.frame_rate << "\n"
+    << "  exposure_us: 5000\n"
+    << "  synthetic:\n"
+    << "    scene: speckle\n"
+    << "    speckle: {seed: 2020, region_mm: [0, 0, " << kLocalPlaneWidthMm << ", " << kLocalPlaneHeightMm << "]}\n"
+    << "    # the known truth: a uniform drift plus a shear band through the middle of the plane\n"
+    << "    displacement:\n"
+    << "      translation_mm_per_s: [0.5, 0.0]\n"
+    << "      shear_band: {point_mm: [150, 100], angle_deg: 30, width_mm: 10, slip_mm_per_s: 0.2}\n"
+    << "    pose: {position_mm: [" << camera.centre_x_mm << ", " << camera.centre_y_mm << ", " << standoff_mm_
+    << "], look_at_mm: [" << camera.centre_x_mm << ", " << camera.centre_y_mm << ", 0]}\n"
+    << "    noise_sigma: 0.004\n"
+    << "trigger:\n"
+    << "  backend: fake\n"
+    << "  bus_path: " << paths_.bus.string() << "\n"
+    << "  line: " << kLocalTriggerLine << "\n"
+    << "  edge: rising\n"
+    << "capture:\n"
+    << "  mode: still\n"
+    << "storage:\n"
+    << "  path: " << paths_.storage.string() << "\n"
+    << "  format: " << options_.format << "\n"
+    << "  png_compression: " << options_.png_compression << "\n"
+    << "spool:\n"
+    << "  path: " << paths_.Spool(camera.camera_id).string() << "\n"
+    << "control:\n"
+    << "  listen: 127.0.0.1:0\n"
+    << "  port_file: " << paths_.PortFile(camera.camera_id).string() << "\n"
+    << "log_level: " << options_.log_level << "\n";
+  return y.str();
+}
+
+Status LocalRig::Prepare() {
+  CAMRIG_RETURN_IF_ERROR(PrepareOutDir(paths_));
+  CAMRIG_RETURN_IF_ERROR(CreateFakeBus(paths_.bus.string()));
+  bus_created_ = true;
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  CAMRIG_ASSIGN_OR_RETURN(node_binary_, FindNodeBinary(options_.node_binary, ec ? std::string() : self.string()));
+  for (const LocalCamera& camera : cameras_) {
+    CAMRIG_RETURN_IF_ERROR(MakeDirectories(paths_.Spool(camera.camera_id).string()));
+    CAMRIG_RETURN_IF_ERROR(
+        WriteFileAtomic(paths_.NodeConfig(camera.camera_id).string(), NodeConfigYaml(camera)));
+  }
+  return OkStatus();
+}
+
+Status LocalRig::StartNode(const LocalCamera& camera) {
+  const fs::path log = paths_.Log(camera.camera_id);
+  const int log_fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (log_fd < 0) return SystemError("opening " + log.string(), errno);
+  const std::string config = paths_.NodeConfig(camera.camera_id).string();
+  const pid_t parent = getpid();
+  const pid_t pid = fork();
+  if (pid < 0) {
+    const int err = errno;
+    ::close(log_fd);
+    return SystemError("fork", err);
+  }
+  if (pid == 0) {
+    // Own process group: a terminal's Ctrl-C reaches only the master, which stops the nodes in order.
+    // PDEATHSIG covers the master being killed outright.
+    setpgid(0, 0);
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != parent) _exit(127);
+    dup2(log_fd, STDOUT_FILENO);
+    dup2(log_fd, STDERR_FILENO);
+    sigset_t none;
+    sigemptyset(&none);
+    sigprocmask(SIG_SETMASK, &none, nullptr);
+    execl(node_binary_.c_str(), "camrig-node", "--config", config.c_str(), static_cast<char*>(nullptr));
+    std::fprintf(stderr, "camrig: exec %s: %s\n", node_binary_.c_str(), std::strerror(errno));
+    _exit(127);
+  }
+  ::close(log_fd);
+  Node node;
+  node.camera_id = camera.camera_id;
+  node.pid = pid;
+  node.log = log;
+  nodes_.push_back(std::move(node));
+  return OkStatus();
+}
+
+Status LocalRig::Start() {
+  for (const LocalCamera& camera : cameras_) CAMRIG_RETURN_IF_ERROR(StartNode(camera));
+  return OkStatus();
+}
+
+Status LocalRig::CheckAlive() {
+  if (stop_ != nullptr && stop_->load()) return Error(Errc::kUnavailable, "interrupted");
+  for (Node& node : nodes_) {
+    if (!node.exited) {
+      int status = 0;
+      if (waitpid(node.pid, &status, WNOHANG) == node.pid) {
+        node.exited = true;
+        node.wait_status = status;
+      }
+    }
+    if (node.exited) {
+      return Error(Errc::kUnavailable, "node " + node.camera_id + " " + DescribeExit(node.wait_status) + " (log " +
+                                           node.log.string() + "):\n" + LogTail(node.log, 12));
+    }
+  }
+  return OkStatus();
+}
+
+Status LocalRig::WaitUntilReady() {
+  const Nanos deadline = MonotonicNow() + static_cast<Nanos>(options_.ready_timeout_s * 1e9);
+  rig_.nodes.clear();
+  for (const LocalCamera& camera : cameras_) {
+    const fs::path port_file = paths_.PortFile(camera.camera_id);
+    std::string port;
+    while (true) {
+      CAMRIG_RETURN_IF_ERROR(CheckAlive());
+      if (Expected<std::string> text = ReadFileToString(port_file.string()); text.ok()) {
+        port = *text;
+        while (!port.empty() && (port.back() == '\n' || port.back() == ' ')) port.pop_back();
+        if (!port.empty()) break;
+      }
+      if (MonotonicNow() > deadline) {
+        return Error(Errc::kTimeout, camera.camera_id + " wrote no control port to " + port_file.string());
+      }
+      SleepUntil(MonotonicNow() + 50 * kNanosPerMilli);
+    }
+    rig_.nodes.push_back({camera.host, camera.camera_id, "http://127.0.0.1:" + port});
+  }
+  for (const RigNode& node : rig_.nodes) {
+    while (true) {
+      CAMRIG_RETURN_IF_ERROR(CheckAlive());
+      Expected<NodeReply> reply = GetNodeStatus(node.control, 500);
+      if (reply.ok() && reply->http_status == 200) {
+        const auto marker = nlohmann::json::json_pointer("/storage/marker_present");
+        if (reply->body.contains(marker) && reply->body.at(marker) == true) break;
+      }
+      if (MonotonicNow() > deadline) {
+        return Error(Errc::kTimeout, node.camera_id + " not ready at " + node.control + " after " +
+                                         std::to_string(options_.ready_timeout_s) + " s" +
+                                         (reply.ok() ? "" : ": " + reply.error().message()));
+      }
+      SleepUntil(MonotonicNow() + 100 * kNanosPerMilli);
+    }
+  }
+  while (true) {
+    CAMRIG_RETURN_IF_ERROR(CheckAlive());
+    Expected<std::size_t> subscribers = CountFakeBusSubscribers(paths_.bus.string(), kLocalTriggerLine);
+    if (subscribers.ok() && *subscribers >= rig_.nodes.size()) break;
+    if (MonotonicNow() > deadline) {
+      return Error(Errc::kTimeout, "only " + std::to_string(subscribers.ok() ? *subscribers : 0) + " of " +
+                                       std::to_string(rig_.nodes.size()) + " nodes listen on the bus");
+    }
+    SleepUntil(MonotonicNow() + 50 * kNanosPerMilli);
+  }
+  return WriteFileAtomic((paths_.out / "rig.yaml").string(), RigYaml(paths_, rig_.nodes));
+}
+
+Expected<bool> LocalRig::WaitUntilSaved(int triggers, Nanos timeout) {
+  const Nanos deadline = MonotonicNow() + timeout;
+  const auto queue = nlohmann::json::json_pointer("/queue_depth");
+  while (true) {
+    CAMRIG_RETURN_IF_ERROR(CheckAlive());
+    std::size_t done = 0;
+    for (const NodeStatusRow& row : QueryRigStatus(rig_)) {
+      if (!row.reachable) continue;
+      const bool idle = row.status.contains(queue) && row.status.at(queue) == 0;
+      if (idle && CounterOf(row.status, "triggers") >= triggers && CounterOf(row.status, "saved") >= triggers) {
+        ++done;
+      }
+    }
+    if (done == rig_.nodes.size()) return true;
+    if (MonotonicNow() > deadline) return false;
+    SleepUntil(MonotonicNow() + 100 * kNanosPerMilli);
+  }
+}
+
+void LocalRig::Stop(Nanos grace) {
+  for (Node& node : nodes_) {
+    if (!node.exited) kill(node.pid, SIGTERM);
+  }
+  const Nanos deadline = MonotonicNow() + grace;
+  while (true) {
+    bool running = false;
+    for (Node& node : nodes_) {
+      if (node.exited) continue;
+      int status = 0;
+      const pid_t got = waitpid(node.pid, &status, WNOHANG);
+      if (got == node.pid || (got < 0 && errno == ECHILD)) {
+        node.exited = true;
+        node.wait_status = status;
+      } else {
+        running = true;
+      }
+    }
+    if (!running) return;
+    if (MonotonicNow() > deadline) break;
+    SleepUntil(MonotonicNow() + 20 * kNanosPerMilli);
+  }
+  for (Node& node : nodes_) {
+    if (node.exited) continue;
+    kill(node.pid, SIGKILL);
+    int status = 0;
+    waitpid(node.pid, &status, 0);
+    node.exited = true;
+    node.wait_status = status;
+    node.killed = true;
+  }
+}
+
+std::vector<std::string> LocalRig::NodeFailures() const {
+  std::vector<std::string> failures;
+  for (const Node& node : nodes_) {
+    if (!node.exited) continue;
+    const bool clean = WIFEXITED(node.wait_status) && WEXITSTATUS(node.wait_status) == 0;
+    if (clean) continue;
+    failures.push_back("node " + node.camera_id + " " + DescribeExit(node.wait_status) +
+                       (node.killed ? " after not stopping on SIGTERM" : "") + " (log " + node.log.string() +
+                       ")\n" + LogTail(node.log, 8));
+  }
+  return failures;
+}
+
+std::string LogTail(const fs::path& log, int lines) {
+  Expected<std::string> text = ReadFileToString(log.string());
+  if (!text.ok()) return "";
+  std::vector<std::string> all;
+  std::istringstream in(*text);
+  for (std::string line; std::getline(in, line);) all.push_back(line);
+  std::string tail;
+  const std::size_t from = all.size() > static_cast<std::size_t>(lines) ? all.size() - lines : 0;
+  for (std::size_t i = from; i < all.size(); ++i) tail += "    | " + all[i] + "\n";
+  return tail;
+}
+
+Expected<std::string> FindNodeBinary(const std::string& explicit_path, const std::string& self_exe) {
+  auto executable = [](const fs::path& p) {
+    std::error_code ec;
+    return !p.empty() && fs::is_regular_file(p, ec) && ::access(p.c_str(), X_OK) == 0;
+  };
+  if (!explicit_path.empty()) {
+    if (executable(explicit_path)) return fs::absolute(explicit_path).string();
+    return Error(Errc::kNotFound, "--node-binary " + explicit_path + ": not an executable file");
+  }
+  std::vector<fs::path> tried;
+  if (!self_exe.empty()) {
+    const fs::path dir = fs::path(self_exe).parent_path();
+    tried = {dir / "camrig-node", dir.parent_path() / "capture" / "camrig-node"};
+  }
+  for (const fs::path& candidate : tried) {
+    if (executable(candidate)) return candidate.string();
+  }
+  if (const char* path = std::getenv("PATH")) {
+    std::istringstream dirs(path);
+    for (std::string dir; std::getline(dirs, dir, ':');) {
+      if (!dir.empty() && executable(fs::path(dir) / "camrig-node")) return (fs::path(dir) / "camrig-node").string();
+    }
+  }
+  std::string where;
+  for (const fs::path& p : tried) where += p.string() + ", ";
+  return Error(Errc::kNotFound,
+               "camrig-node not found (looked at " + where + "and PATH); build it or pass --node-binary");
+}
+
+}  // namespace camrig

@@ -1,0 +1,122 @@
+// A rig on one machine: N camrig-node processes with synthetic cameras looking at one speckled plane
+// that moves with a known displacement field, meeting the master on a fake GPIO bus and writing to a
+// local "share" with its marker. `camrig demo` runs one with 4 cameras; bench/ runs 4 and 12.
+//
+// Layout under the output directory:
+//   .camrig-demo          marks the directory as ours (only such a directory is cleared on a rerun)
+//   rig.yaml              the rig config for these nodes (camrig status --rig OUT/rig.yaml while running)
+//   nodes/CAM.yaml        node configs          logs/CAM.log  node output
+//   bus/                  the fake GPIO bus     run/CAM.port  bound control ports
+//   storage/              the share             spool/CAM/    each node's local spool
+#pragma once
+
+#include <sys/types.h>
+
+#include <atomic>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "common/status.h"
+#include "trigger/rig_config.h"
+
+namespace camrig {
+
+// One synthetic camera: straight down onto the plane point (centre_x_mm, centre_y_mm).
+struct LocalCamera {
+  std::string camera_id;
+  std::string host;
+  double centre_x_mm = 0;
+  double centre_y_mm = 0;
+};
+
+struct LocalRigOptions {
+  std::string out_dir = "camrig-demo";
+  std::string node_binary;  // empty: next to this binary's build tree, then PATH
+  int rows = 2;             // cameras in a rows x cols grid over the plane
+  int cols = 2;
+  double overlap = 0.12;  // each view is this much larger than its grid cell (neighbours overlap)
+  int width = 820;        // per camera; the Pi v2 sensor (3280x2464) binned by 4
+  int height = 616;
+  double frame_rate = 10.0;
+  std::string format = "png";  // png | tiff | pgm
+  int png_compression = 1;
+  std::string log_level = "info";
+  double ready_timeout_s = 60.0;
+};
+
+struct LocalRigPaths {
+  std::filesystem::path out, bus, storage, nodes, logs, run, spool;
+  std::filesystem::path NodeConfig(const std::string& cam) const { return nodes / (cam + ".yaml"); }
+  std::filesystem::path Log(const std::string& cam) const { return logs / (cam + ".log"); }
+  std::filesystem::path PortFile(const std::string& cam) const { return run / (cam + ".port"); }
+  std::filesystem::path Spool(const std::string& cam) const { return spool / cam; }
+};
+
+// The plane the cameras see: 300 x 200 mm of speckle.
+constexpr double kLocalPlaneWidthMm = 300.0;
+constexpr double kLocalPlaneHeightMm = 200.0;
+constexpr const char* kLocalTriggerLine = "trigger";
+
+class LocalRig {
+ public:
+  struct Node {
+    std::string camera_id;
+    pid_t pid = -1;
+    bool exited = false;
+    int wait_status = 0;
+    bool killed = false;  // did not stop within the grace period after SIGTERM
+    std::filesystem::path log;
+  };
+
+  LocalRig(LocalRigOptions options, const std::atomic<bool>* stop);
+  // Stops every node still running (SIGTERM, then SIGKILL) and removes the bus.
+  ~LocalRig();
+  LocalRig(const LocalRig&) = delete;
+  LocalRig& operator=(const LocalRig&) = delete;
+
+  // Output directory, bus, storage marker, node configs; then the node processes.
+  Status Prepare();
+  Status Start();
+  // Until every node has written its control port, answers /status with the storage marker present,
+  // and listens on the bus. Fails early when a node exits (naming its log) or on a stop request.
+  Status WaitUntilReady();
+  // Until every node has counted `triggers` triggers, saved as many frames and emptied its queue.
+  // Returns false on timeout (not an error: verify then says what is missing).
+  Expected<bool> WaitUntilSaved(int triggers, Nanos timeout);
+  // SIGTERM to every node, wait up to `grace`, then SIGKILL. Idempotent.
+  void Stop(Nanos grace);
+  // After Stop(): one line (plus its log's tail) per node that did not exit with status 0.
+  std::vector<std::string> NodeFailures() const;
+
+  const std::vector<LocalCamera>& cameras() const { return cameras_; }
+  const LocalRigPaths& paths() const { return paths_; }
+  const RigConfig& rig() const { return rig_; }
+  const std::vector<Node>& nodes() const { return nodes_; }
+  const std::string& node_binary() const { return node_binary_; }
+  double standoff_mm() const { return standoff_mm_; }
+
+ private:
+  Status CheckAlive();
+  std::string NodeConfigYaml(const LocalCamera& camera) const;
+  Status StartNode(const LocalCamera& camera);
+
+  LocalRigOptions options_;
+  const std::atomic<bool>* stop_;
+  LocalRigPaths paths_;
+  std::vector<LocalCamera> cameras_;
+  double standoff_mm_ = 0;
+  std::string node_binary_;
+  RigConfig rig_;
+  std::vector<Node> nodes_;
+  bool bus_created_ = false;
+};
+
+// Where camrig-node is: `explicit_path` if set, else beside `self_exe` or in ../capture/ of its build
+// tree, else on PATH.
+Expected<std::string> FindNodeBinary(const std::string& explicit_path, const std::string& self_exe);
+
+// The last `lines` lines of a log, indented, for error messages.
+std::string LogTail(const std::filesystem::path& log, int lines);
+
+}  // namespace camrig

@@ -1,0 +1,43 @@
+// Client side of the node control API (docs/contracts.md): GET /status and POST /session, with short
+// timeouts so that one unreachable node does not stall `camrig status` for the whole rig.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+#include "common/status.h"
+#include "trigger/rig_config.h"
+
+namespace camrig {
+
+struct NodeReply {
+  int http_status = 0;
+  nlohmann::json body;  // the node's status JSON
+};
+
+// `base_url` is http://HOST:PORT. Connection failures are Errc::kUnavailable, non-JSON replies kParse.
+Expected<NodeReply> GetNodeStatus(const std::string& base_url, int timeout_ms);
+Expected<NodeReply> PostNodeSession(const std::string& base_url, const std::string& session, int timeout_ms);
+
+// One row of `camrig status`.
+struct NodeStatusRow {
+  RigNode node;
+  bool reachable = false;
+  std::string error;  // why it is down, when !reachable
+  nlohmann::json status;
+  bool healthy() const;  // reachable, storage marker present and writable
+};
+
+std::vector<NodeStatusRow> QueryRigStatus(const RigConfig& rig);
+std::string FormatStatusTable(const std::vector<NodeStatusRow>& rows);
+
+struct ArmResult {
+  RigNode node;
+  bool ok = false;
+  std::string message;
+};
+std::vector<ArmResult> ArmRig(const RigConfig& rig, const std::string& session);
+
+}  // namespace camrig

@@ -1,0 +1,106 @@
+#include "trigger/rig_config.h"
+
+#include <set>
+
+#include "capture/name_template.h"
+
+namespace camrig {
+
+namespace {
+
+Status ParseNode(const YamlNode& node, RigNode* out) {
+  if (!node.IsMap()) return node.ErrorAt("", "expected a mapping with name, camera_id, control");
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"name", "camera_id", "control"}));
+  CAMRIG_RETURN_IF_ERROR(node.Get("name", &out->name));
+  CAMRIG_RETURN_IF_ERROR(node.Get("camera_id", &out->camera_id));
+  CAMRIG_RETURN_IF_ERROR(node.Get("control", &out->control));
+  // Camera ids name folders on the share, under the same rule as session names.
+  if (const Status name = CheckSessionName(out->camera_id); !name.ok()) {
+    return node.ErrorAt("camera_id", name.error().message());
+  }
+  const bool http = out->control.rfind("http://", 0) == 0;
+  if (!http || out->control.size() <= 7) {
+    return node.ErrorAt("control", "expected a URL like http://HOST:8470, got '" + out->control + "'");
+  }
+  while (out->control.size() > 7 && out->control.back() == '/') out->control.pop_back();
+  return OkStatus();
+}
+
+Status ParseTriggerDefaults(const YamlNode& node, TriggerDefaults* out) {
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"width_ms", "rate_hz", "count", "realtime"}));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("width_ms", 0.001, 60'000.0, &out->width_ms, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("rate_hz", 0.0001, 10'000.0, &out->rate_hz, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("count", 1, 100'000'000, &out->count, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetOptional("realtime", &out->realtime));
+  if (out->width_ms * 1e-3 >= 1.0 / out->rate_hz) {
+    return node.ErrorAt("width_ms", "the pulse (" + std::to_string(out->width_ms) +
+                                        " ms) must be shorter than the period at rate_hz");
+  }
+  return OkStatus();
+}
+
+Status ParseVerifyTolerances(const YamlNode& node, VerifyTolerances* out) {
+  CAMRIG_RETURN_IF_ERROR(
+      node.CheckKnownKeys({"max_edge_spread_us", "max_sensor_spread_us", "max_edge_to_frame_ms"}));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("max_edge_spread_us", 0.0, 1e9, &out->max_edge_spread_us, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("max_sensor_spread_us", 0.0, 1e9, &out->max_sensor_spread_us, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("max_edge_to_frame_ms", 0.0, 1e6, &out->max_edge_to_frame_ms, false));
+  return OkStatus();
+}
+
+}  // namespace
+
+Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
+  RigConfig config;
+  config.file = root.file();
+  if (!root.IsMap()) return root.ErrorAt("", "expected a mapping (nodes, output, storage, ...)");
+  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys({"name", "nodes", "output", "storage", "trigger", "verify", "http"}));
+  CAMRIG_RETURN_IF_ERROR(root.GetOptional("name", &config.name));
+
+  CAMRIG_ASSIGN_OR_RETURN(const YamlNode nodes, root.Child("nodes"));
+  CAMRIG_ASSIGN_OR_RETURN(const std::vector<YamlNode> elements, nodes.Elements());
+  if (elements.empty()) return root.ErrorAt("nodes", "expected at least one node");
+  std::set<std::string> names;
+  std::set<std::string> camera_ids;
+  for (const YamlNode& element : elements) {
+    RigNode node;
+    CAMRIG_RETURN_IF_ERROR(ParseNode(element, &node));
+    if (!names.insert(node.name).second) return element.ErrorAt("name", "duplicate node name '" + node.name + "'");
+    if (!camera_ids.insert(node.camera_id).second) {
+      return element.ErrorAt("camera_id", "duplicate camera_id '" + node.camera_id + "'");
+    }
+    config.nodes.push_back(std::move(node));
+  }
+
+  CAMRIG_ASSIGN_OR_RETURN(const YamlNode output, root.Child("output"));
+  CAMRIG_RETURN_IF_ERROR(ParseLineConfig(output, /*is_input=*/false, &config.output));
+
+  CAMRIG_ASSIGN_OR_RETURN(const YamlNode storage, root.Child("storage"));
+  CAMRIG_RETURN_IF_ERROR(storage.CheckKnownKeys({"path"}));
+  CAMRIG_RETURN_IF_ERROR(storage.Get("path", &config.storage_path));
+  if (config.storage_path.empty()) return storage.ErrorAt("path", "expected a directory, got ''");
+
+  if (const auto trigger = root.OptionalChild("trigger")) {
+    CAMRIG_RETURN_IF_ERROR(ParseTriggerDefaults(*trigger, &config.trigger));
+  }
+  if (const auto verify = root.OptionalChild("verify")) {
+    CAMRIG_RETURN_IF_ERROR(ParseVerifyTolerances(*verify, &config.verify));
+  }
+  if (const auto http = root.OptionalChild("http")) {
+    CAMRIG_RETURN_IF_ERROR(http->CheckKnownKeys({"timeout_ms"}));
+    CAMRIG_RETURN_IF_ERROR(http->GetInRange("timeout_ms", 10, 60'000, &config.http_timeout_ms, false));
+  }
+  return config;
+}
+
+Expected<RigConfig> ParseRigConfig(const std::string& text, const std::string& name) {
+  CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlString(text, name));
+  return ParseRigConfig(root);
+}
+
+Expected<RigConfig> LoadRigConfig(const std::string& path) {
+  CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlFile(path));
+  return ParseRigConfig(root);
+}
+
+}  // namespace camrig

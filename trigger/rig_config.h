@@ -1,0 +1,58 @@
+// The control computer's view of the rig (config/rig.yaml): which nodes there are and how to reach
+// them, which output line fires the relay, where the shared storage is mounted here, and the defaults
+// for `camrig trigger` and `camrig verify`.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/clock.h"
+#include "common/status.h"
+#include "common/yaml_reader.h"
+#include "gpio/gpio.h"
+
+namespace camrig {
+
+struct RigNode {
+  std::string name;       // host name, for tables and messages
+  std::string camera_id;  // the folder name its frames appear under in a session
+  std::string control;    // base URL of its control API, e.g. http://10.0.0.11:8470
+};
+
+// Defaults for `camrig trigger` (each one can be overridden on the command line).
+struct TriggerDefaults {
+  double width_ms = 20.0;  // relay pulse width; the nodes' lockout must be longer than the contact bounce
+  double rate_hz = 1.0;
+  int count = 1;
+  bool realtime = true;  // try SCHED_FIFO + mlockall (reported when not permitted)
+};
+
+// What `camrig verify` accepts as "in sync".
+struct VerifyTolerances {
+  // Spread of the edge's CLOCK_REALTIME across nodes for one trigger: chrony offset + interrupt latency.
+  double max_edge_spread_us = 2000.0;
+  // Spread of the selected frames' exposure starts (CLOCK_REALTIME) across nodes for one trigger. Free-running
+  // sensors are not phase-locked, so this is bounded by one frame duration.
+  double max_sensor_spread_us = 110000.0;
+  // |sensor - edge| for every frame.
+  double max_edge_to_frame_ms = 150.0;
+};
+
+struct RigConfig {
+  std::string file;  // where it was read from, for messages
+  std::string name = "camrig";
+  std::vector<RigNode> nodes;
+  LineConfig output;          // the master's trigger output line
+  std::string storage_path;   // the share as mounted on the control computer
+  TriggerDefaults trigger;
+  VerifyTolerances verify;
+  int http_timeout_ms = 1500;
+};
+
+Expected<RigConfig> LoadRigConfig(const std::string& path);
+// For tests and tools: parses YAML text; `name` stands in for the file in messages.
+Expected<RigConfig> ParseRigConfig(const std::string& text, const std::string& name);
+Expected<RigConfig> ParseRigConfig(const YamlNode& root);
+
+}  // namespace camrig

@@ -1,0 +1,517 @@
+#include "trigger/verify.h"
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <set>
+#include <sstream>
+
+#include "common/atomic_file.h"
+
+namespace camrig {
+namespace fs = std::filesystem;
+
+namespace {
+
+using nlohmann::json;
+
+Status RequireInt(const json& doc, const char* key, const std::string& name, std::int64_t* out) {
+  const auto it = doc.find(key);
+  if (it == doc.end()) return Error(Errc::kParse, name + ": missing key '" + key + "'");
+  if (!it->is_number_integer()) return Error(Errc::kParse, name + ": key '" + key + "' is not an integer");
+  *out = it->get<std::int64_t>();
+  return OkStatus();
+}
+
+Status RequireString(const json& doc, const char* key, const std::string& name, std::string* out) {
+  const auto it = doc.find(key);
+  if (it == doc.end()) return Error(Errc::kParse, name + ": missing key '" + key + "'");
+  if (!it->is_string()) return Error(Errc::kParse, name + ": key '" + key + "' is not a string");
+  *out = it->get<std::string>();
+  return OkStatus();
+}
+
+Status ReadCounters(const json& doc, const std::string& name, std::map<std::string, std::int64_t>* out) {
+  const auto it = doc.find("counters");
+  if (it == doc.end()) return Error(Errc::kParse, name + ": missing key 'counters'");
+  if (!it->is_object()) return Error(Errc::kParse, name + ": key 'counters' is not an object");
+  for (const auto& [key, value] : it->items()) {
+    if (!value.is_number_integer()) {
+      return Error(Errc::kParse, name + ": counters." + key + " is not an integer");
+    }
+    (*out)[key] = value.get<std::int64_t>();
+  }
+  return OkStatus();
+}
+
+bool IsImageExtension(const std::string& ext) {
+  return ext == ".png" || ext == ".tiff" || ext == ".tif" || ext == ".pgm";
+}
+
+std::int64_t CounterOr(const std::map<std::string, std::int64_t>& counters, const std::string& key) {
+  const auto it = counters.find(key);
+  return it == counters.end() ? 0 : it->second;
+}
+
+std::string Micros(double us) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.1f", us);
+  return buffer;
+}
+
+struct CameraFolder {
+  CameraSummary summary;
+  std::vector<SidecarRecord> frames;  // parsed sidecars, sorted by frame_index
+};
+
+// Reads and checks one camera folder; problems are appended with paths relative to the session.
+CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, const VerifyOptions& options,
+                               VerifyReport* report) {
+  CameraFolder folder;
+  const std::string camera = dir.filename().string();
+  folder.summary.camera_id = camera;
+  auto problem = [&](const std::string& what) { report->problems.push_back(what); };
+
+  std::set<std::string> images;
+  std::vector<std::string> sidecars;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty()) continue;
+    if (name.front() == '.') {
+      // A writer's temporary (.NAME.tmpPID): a frame that was being written when the node stopped.
+      if (name.find(".tmp") != std::string::npos) problem(camera + "/" + name + ": unfinished temporary file");
+      continue;
+    }
+    if (!entry.is_regular_file()) continue;
+    const std::string ext = entry.path().extension().string();
+    if (name == "manifest.json") continue;
+    if (ext == ".json") {
+      sidecars.push_back(name);
+    } else if (IsImageExtension(ext)) {
+      images.insert(name);
+    }
+  }
+  if (ec) {
+    problem(camera + ": cannot list: " + ec.message());
+    return folder;
+  }
+  std::sort(sidecars.begin(), sidecars.end());
+
+  // Manifest: final counters and whether the node closed the session.
+  const fs::path manifest_path = dir / "manifest.json";
+  std::int64_t manifest_frames = -1;
+  if (fs::exists(manifest_path)) {
+    const std::string name = camera + "/manifest.json";
+    Expected<std::string> text = ReadFileToString(manifest_path.string());
+    if (!text.ok()) {
+      problem(name + ": " + text.error().message());
+    } else {
+      try {
+        const json manifest = json::parse(*text);
+        folder.summary.manifest = true;
+        folder.summary.stopped = manifest.value("stopped", false);
+        if (const auto it = manifest.find("frames_saved"); it != manifest.end() && it->is_number_integer()) {
+          manifest_frames = it->get<std::int64_t>();
+        }
+        std::map<std::string, std::int64_t> counters;
+        const Status read = ReadCounters(manifest, name, &counters);
+        if (!read.ok()) {
+          problem(read.error().message());
+        } else {
+          folder.summary.counters = std::move(counters);
+        }
+      } catch (const json::exception& e) {
+        problem(name + ": malformed JSON: " + e.what());
+      }
+    }
+  } else {
+    problem(camera + "/manifest.json: missing");
+  }
+
+  std::set<std::string> images_claimed;
+  std::map<std::int64_t, std::string> by_frame_index;
+  for (const std::string& sidecar : sidecars) {
+    const std::string name = camera + "/" + sidecar;
+    Expected<std::string> text = ReadFileToString((dir / sidecar).string());
+    if (!text.ok()) {
+      problem(name + ": " + text.error().message());
+      continue;
+    }
+    Expected<SidecarRecord> parsed = ParseSidecar(*text, name);
+    if (!parsed.ok()) {
+      problem(parsed.error().message());
+      continue;
+    }
+    SidecarRecord record = std::move(parsed).value();
+    record.sidecar_file = sidecar;
+    if (record.camera_id != camera) problem(name + ": camera_id '" + record.camera_id + "' but folder is " + camera);
+    if (record.session != session) problem(name + ": session '" + record.session + "' but folder is " + session);
+    if (record.edge_to_frame_ns != record.sensor_timestamp_ns - record.edge_timestamp_ns) {
+      problem(name + ": edge_to_frame_ns is not sensor_timestamp_ns - edge_timestamp_ns");
+    }
+    if (const auto [it, inserted] = by_frame_index.emplace(record.frame_index, sidecar); !inserted) {
+      problem(name + ": frame_index " + std::to_string(record.frame_index) + " also used by " + camera + "/" +
+              it->second);
+      continue;
+    }
+    // The image this sidecar names.
+    const std::string image_name = camera + "/" + record.file;
+    if (record.file.empty() || record.file.find('/') != std::string::npos || images.count(record.file) == 0) {
+      problem(image_name + ": missing (named by " + name + ")");
+    } else {
+      images_claimed.insert(record.file);
+      const fs::path image_path = dir / record.file;
+      if (options.decode_images) {
+        const cv::Mat image = cv::imread(image_path.string(), cv::IMREAD_UNCHANGED);
+        const int want_depth = record.bit_depth > 8 ? CV_16U : CV_8U;
+        if (image.empty()) {
+          problem(image_name + ": does not decode (truncated or corrupt)");
+        } else if (image.cols != record.width || image.rows != record.height) {
+          problem(image_name + ": is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                  ", sidecar says " + std::to_string(record.width) + "x" + std::to_string(record.height));
+        } else if (image.depth() != want_depth || image.channels() != 1) {
+          problem(image_name + ": is not " + std::to_string(record.bit_depth) + "-bit grey as the sidecar says");
+        }
+      } else if (fs::file_size(image_path, ec) == 0 || ec) {
+        problem(image_name + ": empty");
+      }
+    }
+    folder.frames.push_back(std::move(record));
+  }
+  for (const std::string& image : images) {
+    if (images_claimed.count(image) == 0) {
+      const std::string stem = fs::path(image).stem().string();
+      problem(camera + "/" + image + ": no sidecar names it (expected " + camera + "/" + stem + ".json)");
+    }
+  }
+
+  std::sort(folder.frames.begin(), folder.frames.end(),
+            [](const SidecarRecord& a, const SidecarRecord& b) { return a.frame_index < b.frame_index; });
+  // frame_index runs 0..N-1: name the gaps by their neighbours.
+  std::int64_t expect = 0;
+  for (const SidecarRecord& record : folder.frames) {
+    if (record.frame_index > expect) {
+      const std::string range = record.frame_index - 1 == expect
+                                    ? std::to_string(expect)
+                                    : std::to_string(expect) + ".." + std::to_string(record.frame_index - 1);
+      problem(camera + ": frame_index " + range + " missing (before " + camera + "/" + record.sidecar_file + ")");
+    } else if (record.frame_index < expect) {
+      problem(camera + "/" + record.sidecar_file + ": negative frame_index");
+    }
+    expect = record.frame_index + 1;
+  }
+  // The sidecars read may not be all the node saved: compare with what it says it saved.
+  const std::int64_t known_frames = std::max<std::int64_t>(expect, static_cast<std::int64_t>(folder.frames.size()));
+  if (manifest_frames >= 0 && manifest_frames != known_frames) {
+    problem(camera + "/manifest.json: frames_saved " + std::to_string(manifest_frames) + " but " +
+            std::to_string(known_frames) + " frames in the folder");
+  }
+
+  folder.summary.frames = static_cast<int>(folder.frames.size());
+  std::set<std::int64_t> triggers;
+  std::set<std::string> modes;
+  std::vector<double> e2f;
+  int spooled_seen = 0;
+  for (const SidecarRecord& record : folder.frames) {
+    triggers.insert(record.trigger_index);
+    modes.insert(record.mode);
+    e2f.push_back(static_cast<double>(record.edge_to_frame_ns) / 1e3);
+    if (record.spooled) ++spooled_seen;
+  }
+  folder.summary.triggers = static_cast<int>(triggers.size());
+  folder.summary.edge_to_frame_us = SummarizeMicros(e2f);
+  for (const std::string& mode : modes) folder.summary.mode += (folder.summary.mode.empty() ? "" : ",") + mode;
+  if (!folder.summary.manifest && !folder.frames.empty()) folder.summary.counters = folder.frames.back().counters;
+
+  // Counters: anything lost on the way is a failure; bounce lockouts and sensor drops are notes.
+  const auto& counters = folder.summary.counters;
+  const std::string where = camera + (folder.summary.manifest ? "/manifest.json" : "");
+  if (const auto dropped = CounterOr(counters, "dropped"); dropped > 0) {
+    problem(where + ": " + std::to_string(dropped) + " frames dropped");
+  }
+  if (const auto missed = CounterOr(counters, "missed_edges"); missed > 0) {
+    problem(where + ": " + std::to_string(missed) + " trigger edges missed");
+  }
+  if (const auto failed = CounterOr(counters, "failed_triggers"); failed > 0) {
+    problem(where + ": " + std::to_string(failed) + " triggers failed (no frame in time)");
+  }
+  if (counters.count("triggers") != 0 && CounterOr(counters, "triggers") != folder.summary.triggers) {
+    problem(where + ": " + std::to_string(CounterOr(counters, "triggers")) + " triggers counted but frames for " +
+            std::to_string(folder.summary.triggers) + " in the folder");
+  }
+  if (counters.count("saved") != 0 && CounterOr(counters, "saved") != known_frames) {
+    problem(where + ": " + std::to_string(CounterOr(counters, "saved")) + " frames saved but " +
+            std::to_string(known_frames) + " in the folder");
+  }
+  if (const auto spooled = CounterOr(counters, "spooled"); spooled > spooled_seen) {
+    problem(where + ": " + std::to_string(spooled) + " frames spooled but only " + std::to_string(spooled_seen) +
+            " arrived from the spool");
+  }
+  if (const auto locked = CounterOr(counters, "locked_out"); locked > 0) {
+    report->notes.push_back(camera + ": " + std::to_string(locked) + " edges ignored within the lockout (bounce)");
+  }
+  if (const auto drops = CounterOr(counters, "sensor_drops"); drops > 0) {
+    report->notes.push_back(camera + ": the sensor skipped " + std::to_string(drops) + " frames while free-running");
+  }
+  if (folder.summary.manifest && !folder.summary.stopped) {
+    report->notes.push_back(camera + "/manifest.json: session not stopped (node still capturing into it?)");
+  }
+  return folder;
+}
+
+}  // namespace
+
+Expected<SidecarRecord> ParseSidecar(const std::string& text, const std::string& name) {
+  json doc;
+  try {
+    doc = json::parse(text);
+  } catch (const json::exception& e) {
+    return Error(Errc::kParse, name + ": malformed JSON: " + e.what());
+  }
+  if (!doc.is_object()) return Error(Errc::kParse, name + ": expected a JSON object");
+  SidecarRecord r;
+  std::int64_t version = 0;
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "camrig_sidecar", name, &version));
+  if (version != 1) return Error(Errc::kParse, name + ": camrig_sidecar version " + std::to_string(version) + " unknown");
+  CAMRIG_RETURN_IF_ERROR(RequireString(doc, "camera_id", name, &r.camera_id));
+  CAMRIG_RETURN_IF_ERROR(RequireString(doc, "session", name, &r.session));
+  CAMRIG_RETURN_IF_ERROR(RequireString(doc, "mode", name, &r.mode));
+  CAMRIG_RETURN_IF_ERROR(RequireString(doc, "format", name, &r.format));
+  CAMRIG_RETURN_IF_ERROR(RequireString(doc, "file", name, &r.file));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "frame_index", name, &r.frame_index));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "trigger_index", name, &r.trigger_index));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "burst_index", name, &r.burst_index));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "edge_timestamp_ns", name, &r.edge_timestamp_ns));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "sensor_timestamp_ns", name, &r.sensor_timestamp_ns));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "edge_to_frame_ns", name, &r.edge_to_frame_ns));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "edge_realtime_ns", name, &r.edge_realtime_ns));
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "sensor_realtime_ns", name, &r.sensor_realtime_ns));
+  std::int64_t value = 0;
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "width", name, &value));
+  r.width = static_cast<int>(value);
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "height", name, &value));
+  r.height = static_cast<int>(value);
+  CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "bit_depth", name, &value));
+  r.bit_depth = static_cast<int>(value);
+  if (r.width <= 0 || r.height <= 0) return Error(Errc::kParse, name + ": width and height must be > 0");
+  if (r.frame_index < 0 || r.trigger_index < 0 || r.burst_index < 0) {
+    return Error(Errc::kParse, name + ": frame_index, trigger_index and burst_index must be >= 0");
+  }
+  if (const auto it = doc.find("spooled"); it != doc.end()) {
+    if (!it->is_boolean()) return Error(Errc::kParse, name + ": key 'spooled' is not true/false");
+    r.spooled = it->get<bool>();
+  }
+  CAMRIG_RETURN_IF_ERROR(ReadCounters(doc, name, &r.counters));
+  return r;
+}
+
+Expected<VerifyReport> VerifySession(const std::string& session_dir, const VerifyOptions& options) {
+  VerifyReport report;
+  std::error_code ec;
+  fs::path dir = fs::path(session_dir).lexically_normal();
+  if (dir.has_filename() == false) dir = dir.parent_path();
+  report.session_dir = dir.string();
+  report.session = dir.filename().string();
+  if (!fs::is_directory(dir, ec)) return Error(Errc::kNotFound, session_dir + ": not a session directory");
+
+  std::vector<fs::path> camera_dirs;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || name.front() == '.' || !entry.is_directory()) continue;
+    camera_dirs.push_back(entry.path());
+  }
+  if (ec) return Error(Errc::kIo, session_dir + ": cannot list: " + ec.message());
+  std::sort(camera_dirs.begin(), camera_dirs.end());
+
+  for (const std::string& expected : options.expected_cameras) {
+    if (!fs::is_directory(dir / expected)) report.problems.push_back(expected + "/: camera folder missing");
+  }
+  if (camera_dirs.empty()) report.problems.push_back(report.session_dir + ": no camera folders");
+
+  std::vector<CameraFolder> folders;
+  for (const fs::path& camera_dir : camera_dirs) {
+    folders.push_back(CheckCameraFolder(camera_dir, report.session, options, &report));
+  }
+
+  // Triggers across cameras: (trigger, camera) -> frames, and who has what.
+  std::set<std::int64_t> all_triggers;
+  std::map<std::int64_t, std::map<std::string, int>> frames_per_trigger;
+  for (const CameraFolder& folder : folders) {
+    for (const SidecarRecord& r : folder.frames) {
+      all_triggers.insert(r.trigger_index);
+      ++frames_per_trigger[r.trigger_index][folder.summary.camera_id];
+    }
+    report.frames += folder.summary.frames;
+  }
+  report.triggers = static_cast<int>(all_triggers.size());
+  std::int64_t last_trigger = all_triggers.empty() ? -1 : *all_triggers.rbegin();
+  if (options.expected_triggers >= 0) {
+    if (last_trigger >= options.expected_triggers) {
+      report.problems.push_back("trigger " + std::to_string(last_trigger) + ": more triggers than the " +
+                                std::to_string(options.expected_triggers) + " fired");
+    }
+    last_trigger = std::max<std::int64_t>(last_trigger, options.expected_triggers - 1);
+  }
+  for (std::int64_t t = 0; t <= last_trigger; ++t) {
+    const auto it = frames_per_trigger.find(t);
+    if (it == frames_per_trigger.end()) {
+      report.problems.push_back("trigger " + std::to_string(t) + ": no camera has a frame for it");
+      continue;
+    }
+    const auto& counts = it->second;
+    int most = 0;
+    for (const auto& [camera, n] : counts) most = std::max(most, n);
+    for (const CameraFolder& folder : folders) {
+      const auto found = counts.find(folder.summary.camera_id);
+      const int n = found == counts.end() ? 0 : found->second;
+      if (n == 0) {
+        report.problems.push_back(folder.summary.camera_id + ": no frame for trigger " + std::to_string(t) +
+                                  " (other cameras have it)");
+      } else if (n != most) {
+        report.problems.push_back(folder.summary.camera_id + ": " + std::to_string(n) + " frames for trigger " +
+                                  std::to_string(t) + ", other cameras have " + std::to_string(most));
+      }
+    }
+  }
+
+  // Sync: for each (trigger, burst position), the spread across cameras of the realtime stamps.
+  struct Stamps {
+    std::int64_t edge_min = 0, edge_max = 0, sensor_min = 0, sensor_max = 0;
+    std::string edge_min_cam, edge_max_cam, sensor_min_cam, sensor_max_cam;
+    int cameras = 0;
+  };
+  std::map<std::pair<std::int64_t, std::int64_t>, Stamps> stamps;
+  std::vector<double> all_e2f;
+  const double max_e2f_us = options.tolerances.max_edge_to_frame_ms * 1e3;
+  for (const CameraFolder& folder : folders) {
+    const std::string& cam = folder.summary.camera_id;
+    for (const SidecarRecord& r : folder.frames) {
+      Stamps& s = stamps[{r.trigger_index, r.burst_index}];
+      if (s.cameras == 0) {
+        s = {r.edge_realtime_ns, r.edge_realtime_ns, r.sensor_realtime_ns, r.sensor_realtime_ns, cam, cam, cam, cam, 0};
+      }
+      ++s.cameras;
+      if (r.edge_realtime_ns < s.edge_min) s.edge_min = r.edge_realtime_ns, s.edge_min_cam = cam;
+      if (r.edge_realtime_ns > s.edge_max) s.edge_max = r.edge_realtime_ns, s.edge_max_cam = cam;
+      if (r.sensor_realtime_ns < s.sensor_min) s.sensor_min = r.sensor_realtime_ns, s.sensor_min_cam = cam;
+      if (r.sensor_realtime_ns > s.sensor_max) s.sensor_max = r.sensor_realtime_ns, s.sensor_max_cam = cam;
+      const double e2f_us = static_cast<double>(r.edge_to_frame_ns) / 1e3;
+      all_e2f.push_back(e2f_us);
+      if (std::abs(e2f_us) > max_e2f_us) {
+        report.problems.push_back(cam + "/" + r.sidecar_file + ": edge-to-frame " + Micros(e2f_us / 1e3) +
+                                  " ms exceeds " + Micros(options.tolerances.max_edge_to_frame_ms) + " ms");
+      }
+    }
+  }
+  std::vector<double> edge_spreads;
+  std::vector<double> sensor_spreads;
+  for (const auto& [key, s] : stamps) {
+    if (s.cameras < 2) continue;
+    const double edge_us = static_cast<double>(s.edge_max - s.edge_min) / 1e3;
+    const double sensor_us = static_cast<double>(s.sensor_max - s.sensor_min) / 1e3;
+    edge_spreads.push_back(edge_us);
+    sensor_spreads.push_back(sensor_us);
+    const std::string what = "trigger " + std::to_string(key.first) +
+                             (key.second > 0 ? " frame " + std::to_string(key.second) : std::string());
+    if (edge_us > options.tolerances.max_edge_spread_us) {
+      report.problems.push_back(what + ": edge times differ by " + Micros(edge_us) + " us (" + s.edge_min_cam +
+                                " .. " + s.edge_max_cam + "), limit " +
+                                Micros(options.tolerances.max_edge_spread_us) + " us");
+    }
+    if (sensor_us > options.tolerances.max_sensor_spread_us) {
+      report.problems.push_back(what + ": frame times differ by " + Micros(sensor_us) + " us (" +
+                                s.sensor_min_cam + " .. " + s.sensor_max_cam + "), limit " +
+                                Micros(options.tolerances.max_sensor_spread_us) + " us");
+    }
+  }
+  report.edge_spread_us = SummarizeMicros(std::move(edge_spreads));
+  report.sensor_spread_us = SummarizeMicros(std::move(sensor_spreads));
+  report.edge_to_frame_us = SummarizeMicros(std::move(all_e2f));
+
+  // Spooled frames that never reached the share.
+  for (const std::string& spool : options.spool_dirs) {
+    const fs::path spool_session = fs::path(spool) / report.session;
+    if (!fs::is_directory(spool_session, ec)) continue;
+    for (const auto& entry : fs::recursive_directory_iterator(spool_session, ec)) {
+      if (entry.is_regular_file()) {
+        report.problems.push_back(entry.path().string() + ": left in the spool");
+      }
+    }
+  }
+
+  for (CameraFolder& folder : folders) report.cameras.push_back(std::move(folder.summary));
+  return report;
+}
+
+std::string FormatVerifyReport(const VerifyReport& report) {
+  std::ostringstream out;
+  out << "session " << report.session << " (" << report.session_dir << "): " << report.cameras.size()
+      << " cameras, " << report.triggers << " triggers, " << report.frames << " frames\n";
+  char line[256];
+  std::snprintf(line, sizeof line, "  %-12s %-6s %6s %8s %6s %7s %6s %7s  %s\n", "camera", "mode", "frames",
+                "triggers", "saved", "dropped", "missed", "spooled", "edge->frame min/median/max ms");
+  out << line;
+  for (const CameraSummary& c : report.cameras) {
+    auto counter = [&](const char* key) { return static_cast<long long>(CounterOr(c.counters, key)); };
+    std::snprintf(line, sizeof line, "  %-12s %-6s %6d %8d %6lld %7lld %6lld %7lld  %.2f / %.2f / %.2f\n",
+                  c.camera_id.c_str(), c.mode.c_str(), c.frames, c.triggers, counter("saved"), counter("dropped"),
+                  counter("missed_edges"), counter("spooled"), c.edge_to_frame_us.min_us / 1e3,
+                  c.edge_to_frame_us.median_us / 1e3, c.edge_to_frame_us.max_us / 1e3);
+    out << line;
+  }
+  auto summary = [&](const char* what, const TimingSummary& s, double scale, const char* unit) {
+    if (s.samples == 0) return;
+    std::snprintf(line, sizeof line, "  %s: min %.1f, median %.1f, max %.1f %s (%zu samples)\n", what,
+                  s.min_us / scale, s.median_us / scale, s.max_us / scale, unit, s.samples);
+    out << line;
+  };
+  summary("edge time spread across cameras (CLOCK_REALTIME)", report.edge_spread_us, 1.0, "us");
+  summary("frame time spread across cameras (CLOCK_REALTIME)", report.sensor_spread_us, 1.0, "us");
+  summary("edge-to-frame delay", report.edge_to_frame_us, 1e3, "ms");
+  for (const std::string& note : report.notes) out << "  note: " << note << "\n";
+  if (report.ok()) {
+    out << "OK: complete and in sync\n";
+  } else {
+    out << "FAILED: " << report.problems.size() << " problem" << (report.problems.size() == 1 ? "" : "s") << "\n";
+    for (const std::string& p : report.problems) out << "  - " << p << "\n";
+  }
+  return out.str();
+}
+
+namespace {
+json TimingToJson(const TimingSummary& s) {
+  return {{"samples", s.samples}, {"min_us", s.min_us}, {"median_us", s.median_us}, {"max_us", s.max_us},
+          {"p99_us", s.p99_us}};
+}
+}  // namespace
+
+nlohmann::json VerifyReportToJson(const VerifyReport& report) {
+  json cameras = json::array();
+  for (const CameraSummary& c : report.cameras) {
+    cameras.push_back({{"camera_id", c.camera_id},
+                       {"mode", c.mode},
+                       {"frames", c.frames},
+                       {"triggers", c.triggers},
+                       {"manifest", c.manifest},
+                       {"stopped", c.stopped},
+                       {"counters", c.counters},
+                       {"edge_to_frame", TimingToJson(c.edge_to_frame_us)}});
+  }
+  return {{"camrig_verify", 1},
+          {"ok", report.ok()},
+          {"session", report.session},
+          {"session_dir", report.session_dir},
+          {"triggers", report.triggers},
+          {"frames", report.frames},
+          {"cameras", cameras},
+          {"edge_spread", TimingToJson(report.edge_spread_us)},
+          {"sensor_spread", TimingToJson(report.sensor_spread_us)},
+          {"edge_to_frame", TimingToJson(report.edge_to_frame_us)},
+          {"problems", report.problems},
+          {"notes", report.notes}};
+}
+
+}  // namespace camrig

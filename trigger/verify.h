@@ -1,0 +1,78 @@
+// `camrig verify`: checks a session folder on the share (docs/contracts.md) for completeness and sync.
+// Completeness: every frame has its image and sidecar, images decode at the sidecar's size, frame
+// indices run 0..N-1, every camera has every trigger (and the same number of frames per trigger in
+// burst/gate modes), the counters show no drops, missed edges, failed triggers or spooled frames that
+// never arrived. Sync: per trigger, the spread across cameras of the edge and frame CLOCK_REALTIME
+// stamps (the clock chrony keeps common to all nodes) and each frame's edge-to-frame delay.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "common/status.h"
+#include "trigger/pulse_train.h"
+#include "trigger/rig_config.h"
+
+namespace camrig {
+
+struct VerifyOptions {
+  VerifyTolerances tolerances;
+  std::vector<std::string> expected_cameras;  // from the rig config; empty = whatever folders exist
+  int expected_triggers = -1;                 // e.g. the demo knows it fired 10; -1 = not checked
+  bool decode_images = true;                  // false: only check that the image files exist and are non-empty
+  // Node spool roots visible from here (the demo's): files left under SPOOL/SESSION/ are reported.
+  std::vector<std::string> spool_dirs;
+};
+
+// The per-frame facts verify uses, read from one sidecar.
+struct SidecarRecord {
+  std::string sidecar_file;  // name inside the camera folder
+  std::string camera_id, session, mode, format, file;
+  std::int64_t frame_index = 0, trigger_index = 0, burst_index = 0;
+  std::int64_t edge_timestamp_ns = 0, sensor_timestamp_ns = 0, edge_to_frame_ns = 0;
+  std::int64_t edge_realtime_ns = 0, sensor_realtime_ns = 0;
+  int width = 0, height = 0, bit_depth = 8;
+  bool spooled = false;
+  std::map<std::string, std::int64_t> counters;
+};
+
+// Parses one sidecar's JSON text; errors name `name` and the offending key.
+Expected<SidecarRecord> ParseSidecar(const std::string& text, const std::string& name);
+
+struct CameraSummary {
+  std::string camera_id;
+  std::string mode;
+  int frames = 0;
+  int triggers = 0;  // distinct trigger indices among its frames
+  bool manifest = false;
+  bool stopped = false;
+  std::map<std::string, std::int64_t> counters;  // manifest's, else the last sidecar's
+  TimingSummary edge_to_frame_us;
+};
+
+struct VerifyReport {
+  std::string session_dir;
+  std::string session;
+  std::vector<CameraSummary> cameras;
+  int triggers = 0;  // distinct trigger indices over all cameras
+  int frames = 0;
+  TimingSummary edge_spread_us;    // per trigger (and burst position): max - min edge_realtime across cameras
+  TimingSummary sensor_spread_us;  // the same for sensor_realtime
+  TimingSummary edge_to_frame_us;  // every frame
+  std::vector<std::string> problems;  // each names the file, camera or trigger concerned
+  std::vector<std::string> notes;     // worth knowing, not a failure (bounce lockouts, sensor drops)
+
+  bool ok() const { return problems.empty(); }
+};
+
+// Errors only when the session folder cannot be read at all; everything else is a problem in the report.
+Expected<VerifyReport> VerifySession(const std::string& session_dir, const VerifyOptions& options);
+
+std::string FormatVerifyReport(const VerifyReport& report);
+nlohmann::json VerifyReportToJson(const VerifyReport& report);
+
+}  // namespace camrig
