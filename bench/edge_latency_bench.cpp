@@ -39,8 +39,8 @@ void PrintRow(const char* what, int nodes, const TimingSummary& s, double scale,
 }
 
 void PrintHeader() {
-  std::printf("| %-44s | %5s | %7s | %9s | %9s | %9s | %9s | %s |\n", "measurement", "nodes", "samples", "min",
-              "median", "p99", "max", "unit");
+  std::printf("| %-44s | %5s | %7s | %9s | %9s | %9s | %9s | %s |\n", "measurement", "nodes", "samples",
+              "min", "median", "p99", "max", "unit");
   std::printf("|%s|%s|%s|%s|%s|%s|%s|%s|\n", std::string(46, '-').c_str(), std::string(7, '-').c_str(),
               std::string(9, '-').c_str(), std::string(11, '-').c_str(), std::string(11, '-').c_str(),
               std::string(11, '-').c_str(), std::string(11, '-').c_str(), std::string(6, '-').c_str());
@@ -114,7 +114,8 @@ Status BusDelivery(const fs::path& root, int subscribers, int pulses) {
     waitpid(pid, &status, 0);
     if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) ++incomplete;
   }
-  PrintRow("bus delivery: drive stamp -> subscriber read", subscribers, SummarizeMicros(latencies_us), 1.0, "us");
+  PrintRow("bus delivery: drive stamp -> subscriber read", subscribers, SummarizeMicros(latencies_us), 1.0,
+           "us");
   PrintRow("master drive error vs schedule (rising)", subscribers, fired.rising_error_us, 1.0, "us");
   if (incomplete > 0) std::printf("  (%d subscribers missed edges)\n", incomplete);
   return RemoveFakeBus(bus.string());
@@ -160,7 +161,8 @@ class SidecarWatcher {
         at += static_cast<ssize_t>(sizeof(inotify_event) + event->len);
         if (event->len == 0) continue;
         const std::string name = event->name;
-        if (name.empty() || name[0] == '.' || name == "manifest.json" || fs::path(name).extension() != ".json") {
+        if (name.empty() || name[0] == '.' || name == "manifest.json" ||
+            fs::path(name).extension() != ".json") {
           continue;
         }
         std::lock_guard<std::mutex> lock(mutex_);
@@ -244,7 +246,8 @@ Status NodeLatency(const fs::path& root, const std::string& node_binary, int row
 
 int Main(int argc, char** argv) {
   CLI::App app{"bench_edge_latency: trigger delivery and frame selection latency on the fake bus"};
-  std::string out = (fs::temp_directory_path() / ("camrig-bench-latency-" + std::to_string(getpid()))).string();
+  std::string out =
+      (fs::temp_directory_path() / ("camrig-bench-latency-" + std::to_string(getpid()))).string();
   std::string node_binary;
   std::vector<int> node_counts = {4, 12};
   int pulses = 200;
@@ -285,4 +288,6 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace camrig
 
-int main(int argc, char** argv) { return camrig::Main(argc, argv); }
+int main(int argc, char** argv) {
+  return camrig::Main(argc, argv);
+}

@@ -49,7 +49,8 @@ std::map<int, ThreadSample> SampleThreads(pid_t pid) {
     sample.cpu_s = (std::stod(fields[11]) + std::stod(fields[12])) / ticks;
     std::ifstream status(entry.path() / "status");
     for (std::string line; std::getline(status, line);) {
-      if (line.rfind("voluntary_ctxt_switches:", 0) == 0) sample.voluntary_switches = std::stoll(line.substr(24));
+      if (line.rfind("voluntary_ctxt_switches:", 0) == 0)
+        sample.voluntary_switches = std::stoll(line.substr(24));
       if (line.rfind("nonvoluntary_ctxt_switches:", 0) == 0) {
         sample.involuntary_switches = std::stoll(line.substr(27));
       }
@@ -67,7 +68,8 @@ int Main(int argc, char** argv) {
   options.cols = 1;
   options.out_dir = (fs::temp_directory_path() / ("camrig-bench-idle-" + std::to_string(getpid()))).string();
   app.add_option("--seconds", seconds, "Measurement window")->check(CLI::Range(1.0, 600.0));
-  app.add_option("--frame-rate", options.frame_rate, "Synthetic camera frame rate")->check(CLI::Range(1.0, 60.0));
+  app.add_option("--frame-rate", options.frame_rate, "Synthetic camera frame rate")
+      ->check(CLI::Range(1.0, 60.0));
   app.add_option("--width", options.width, "Image width")->check(CLI::Range(64, 3280));
   app.add_option("--height", options.height, "Image height")->check(CLI::Range(48, 2464));
   app.add_option("--node-binary", options.node_binary, "camrig-node (default: beside this build tree)");
@@ -94,7 +96,8 @@ int Main(int argc, char** argv) {
 
     std::printf("camrig-node idle for %.1f s: %dx%d synthetic camera at %.1f fps, no triggers\n\n", elapsed,
                 options.width, options.height, options.frame_rate);
-    std::printf("| %-6s | %-16s | %8s | %12s | %14s |\n", "tid", "thread", "CPU %", "wakeups/s", "preempted/s");
+    std::printf("| %-6s | %-16s | %8s | %12s | %14s |\n", "tid", "thread", "CPU %", "wakeups/s",
+                "preempted/s");
     std::printf("|--------|------------------|----------|--------------|----------------|\n");
     double total = 0;
     for (const auto& [tid, a] : after) {
@@ -104,7 +107,8 @@ int Main(int argc, char** argv) {
       total += cpu;
       std::printf("| %6d | %-16s | %8.2f | %12.1f | %14.1f |%s\n", tid, a.name.c_str(), cpu,
                   (a.voluntary_switches - b.voluntary_switches) / elapsed,
-                  (a.involuntary_switches - b.involuntary_switches) / elapsed, tid == pid ? "  <- poll loop" : "");
+                  (a.involuntary_switches - b.involuntary_switches) / elapsed,
+                  tid == pid ? "  <- poll loop" : "");
     }
     std::printf("| %-6s | %-16s | %8.2f | %12s | %14s |\n", "all", "", total, "", "");
     rig.Stop(10 * kNanosPerSecond);
@@ -121,4 +125,6 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace camrig
 
-int main(int argc, char** argv) { return camrig::Main(argc, argv); }
+int main(int argc, char** argv) {
+  return camrig::Main(argc, argv);
+}

@@ -179,13 +179,16 @@ int Main(int argc, char** argv) {
     std::fprintf(stderr, "bench_writers: %s\n", raw.error().message().c_str());
     return 1;
   }
-  std::printf("disk under %s: raw write + fsync of %zu-byte files: %.1f MB/s = %.1f frames/s\n\n", dir.c_str(),
-              raw_bytes, *raw, *raw * 1e6 / static_cast<double>(raw_bytes));
-  std::printf("| %-8s | %7s | %8s | %9s | %11s | %11s | %9s | %7s |\n", "format", "threads", "frames/s", "MB/s out",
-              "encode ms/f", "write ms/f", "file MB", "vs raw");
-  std::printf("|----------|---------|----------|-----------|-------------|-------------|-----------|---------|\n");
-  const FormatCase cases[] = {{"png-1", ImageFormat::kPng, 1}, {"png-3", ImageFormat::kPng, 3},
-                              {"png-6", ImageFormat::kPng, 6}, {"tiff", ImageFormat::kTiff, 0},
+  std::printf("disk under %s: raw write + fsync of %zu-byte files: %.1f MB/s = %.1f frames/s\n\n",
+              dir.c_str(), raw_bytes, *raw, *raw * 1e6 / static_cast<double>(raw_bytes));
+  std::printf("| %-8s | %7s | %8s | %9s | %11s | %11s | %9s | %7s |\n", "format", "threads", "frames/s",
+              "MB/s out", "encode ms/f", "write ms/f", "file MB", "vs raw");
+  std::printf(
+      "|----------|---------|----------|-----------|-------------|-------------|-----------|---------|\n");
+  const FormatCase cases[] = {{"png-1", ImageFormat::kPng, 1},
+                              {"png-3", ImageFormat::kPng, 3},
+                              {"png-6", ImageFormat::kPng, 6},
+                              {"tiff", ImageFormat::kTiff, 0},
                               {"pgm", ImageFormat::kPgm, 0}};
   int failures = 0;
   for (const FormatCase& fc : cases) {
@@ -198,8 +201,8 @@ int Main(int argc, char** argv) {
       }
       const double fps = r->frames / r->seconds;
       const double mbps = static_cast<double>(r->bytes) / r->seconds / 1e6;
-      std::printf("| %-8s | %7d | %8.2f | %9.1f | %11.1f | %11.1f | %9.2f | %6.0f%% |\n", fc.label, threads, fps, mbps,
-                  1e3 * r->encode_s / r->frames, 1e3 * r->write_s / r->frames,
+      std::printf("| %-8s | %7d | %8.2f | %9.1f | %11.1f | %11.1f | %9.2f | %6.0f%% |\n", fc.label, threads,
+                  fps, mbps, 1e3 * r->encode_s / r->frames, 1e3 * r->write_s / r->frames,
                   static_cast<double>(r->bytes) / r->frames / 1e6, 100.0 * mbps / *raw);
     }
   }
@@ -210,4 +213,6 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace camrig
 
-int main(int argc, char** argv) { return camrig::Main(argc, argv); }
+int main(int argc, char** argv) {
+  return camrig::Main(argc, argv);
+}

@@ -97,7 +97,8 @@ Expected<TextTable> ParseTable(const std::string& path, const std::vector<std::s
   std::map<std::string, int> seen;
   for (const auto& name : table.columns) {
     if (name.empty()) return LineError(path, static_cast<int>(i + 1), "empty column name in the header");
-    if (seen[name]++ > 0) return LineError(path, static_cast<int>(i + 1), "column '" + name + "' appears twice");
+    if (seen[name]++ > 0)
+      return LineError(path, static_cast<int>(i + 1), "column '" + name + "' appears twice");
   }
   for (++i; i < lines.size(); ++i) {
     if (Trim(lines[i]).empty()) continue;
@@ -119,8 +120,9 @@ Expected<double> FieldNumber(const std::string& path, const TextTable& table, co
                              std::size_t column, bool finite_required) {
   const auto value = ParseDouble(row.fields[column]);
   if (!value || (finite_required && !std::isfinite(*value))) {
-    return LineError(path, row.line,
-                     "column '" + table.columns[column] + "': expected a number, got '" + row.fields[column] + "'");
+    return LineError(
+        path, row.line,
+        "column '" + table.columns[column] + "': expected a number, got '" + row.fields[column] + "'");
   }
   return *value;
 }
@@ -240,7 +242,8 @@ Expected<PixelField> ReadPixelCsv(const std::string& path) {
 Expected<PixelField> ReadDiceSolution(const std::string& path) {
   CAMRIG_ASSIGN_OR_RETURN(const auto lines, ReadLines(path));
   std::size_t first = 0;
-  while (first < lines.size() && (Trim(lines[first]).rfind("***", 0) == 0 || Trim(lines[first]).empty())) ++first;
+  while (first < lines.size() && (Trim(lines[first]).rfind("***", 0) == 0 || Trim(lines[first]).empty()))
+    ++first;
   CAMRIG_ASSIGN_OR_RETURN(const TextTable table, ParseTable(path, lines, first, /*allow_whitespace=*/true));
   const auto x = table.Find("COORDINATE_X");
   const auto y = table.Find("COORDINATE_Y");
@@ -269,10 +272,13 @@ Expected<PixelField> ReadDiceSolution(const std::string& path) {
         continue;
       }
     } else if (status) {
-      // Without SIGMA, fall back on DICe's Status_Flag: values 5, 7-14, 16, 17, 19-21, 23-25, 27-29 are failures.
+      // Without SIGMA, fall back on DICe's Status_Flag: values 5, 7-14, 16, 17, 19-21, 23-25, 27-29 are
+      // failures.
       CAMRIG_ASSIGN_OR_RETURN(const double flag, FieldNumber(path, table, row, *status, true));
-      static const int kFailures[] = {5, 7, 8, 9, 10, 11, 12, 13, 14, 16, 17, 19, 20, 21, 23, 24, 25, 27, 28, 29};
-      if (std::find(std::begin(kFailures), std::end(kFailures), static_cast<int>(flag)) != std::end(kFailures)) {
+      static const int kFailures[] = {5,  7,  8,  9,  10, 11, 12, 13, 14, 16,
+                                      17, 19, 20, 21, 23, 24, 25, 27, 28, 29};
+      if (std::find(std::begin(kFailures), std::end(kFailures), static_cast<int>(flag)) !=
+          std::end(kFailures)) {
         ++failed_status;
         continue;
       }
@@ -297,8 +303,8 @@ Expected<PixelField> ReadDiceSolution(const std::string& path) {
   field.dropped = failed_sigma + failed_status + not_finite;
   if (field.dropped > 0) {
     field.dropped_reason = std::to_string(failed_sigma) + " failed subsets (SIGMA = -1), " +
-                           std::to_string(failed_status) + " failed by STATUS_FLAG, " + std::to_string(not_finite) +
-                           " with non-finite values";
+                           std::to_string(failed_status) + " failed by STATUS_FLAG, " +
+                           std::to_string(not_finite) + " with non-finite values";
   }
   return field;
 }
@@ -324,8 +330,8 @@ using MatFile = std::unique_ptr<mat_t, MatFileCloser>;
 using MatVar = std::unique_ptr<matvar_t, MatVarFreer>;
 
 bool IsNumeric3d(const matvar_t* var) {
-  return var != nullptr && var->rank == 3 && (var->class_type == MAT_C_DOUBLE || var->class_type == MAT_C_SINGLE) &&
-         var->isComplex == 0;
+  return var != nullptr && var->rank == 3 &&
+         (var->class_type == MAT_C_DOUBLE || var->class_type == MAT_C_SINGLE) && var->isComplex == 0;
 }
 
 }  // namespace
@@ -334,7 +340,8 @@ bool IsNumeric3d(const matvar_t* var) {
 Expected<PixelField> ReadGeoPivMat(const std::string& path, const GeoPivOptions& options) {
 #ifndef CAMRIG_WITH_MATIO
   (void)options;
-  return Error(Errc::kUnavailable, path + ": this camrig-calib was built without matio; GeoPIV-RG .mat input is off");
+  return Error(Errc::kUnavailable,
+               path + ": this camrig-calib was built without matio; GeoPIV-RG .mat input is off");
 #else
   MatFile mat(Mat_Open(path.c_str(), MAT_ACC_RDONLY));
   if (!mat) return Error(Errc::kNotFound, path + ": cannot open as a MATLAB .mat file");
@@ -356,7 +363,8 @@ Expected<PixelField> ReadGeoPivMat(const std::string& path, const GeoPivOptions&
       if (IsNumeric3d(info.get()) && info->name != nullptr) arrays.emplace_back(info->name);
     }
     if (arrays.size() != 1) {
-      return Error(Errc::kParse, path + ": no variable 'data' or 'uvdata' and " + std::to_string(arrays.size()) +
+      return Error(Errc::kParse, path + ": no variable 'data' or 'uvdata' and " +
+                                     std::to_string(arrays.size()) +
                                      " numeric 3-D arrays; name the GeoPIV-RG variable explicitly");
     }
     name = arrays.front();
@@ -369,9 +377,10 @@ Expected<PixelField> ReadGeoPivMat(const std::string& path, const GeoPivOptions&
   }
   const std::size_t patches = var->dims[0], columns = var->dims[1], pages = var->dims[2];
   if (columns < 2 || pages < 2) {
-    return Error(Errc::kParse, path + ": variable '" + name + "' is " + std::to_string(patches) + "x" +
-                                   std::to_string(columns) + "x" + std::to_string(pages) +
-                                   "; expected at least 1 image column after the patch numbers and 2 pages (x, y)");
+    return Error(Errc::kParse,
+                 path + ": variable '" + name + "' is " + std::to_string(patches) + "x" +
+                     std::to_string(columns) + "x" + std::to_string(pages) +
+                     "; expected at least 1 image column after the patch numbers and 2 pages (x, y)");
   }
   const int images = static_cast<int>(columns) - 1;
   const int reference = options.reference_image;
@@ -444,7 +453,8 @@ Status WriteGeoPivMat(const std::string& path, const std::string& variable,
   MatFile mat(Mat_CreateVer(path.c_str(), nullptr, MAT_FT_MAT5));
   if (!mat) return Error(Errc::kIo, path + ": cannot create .mat file");
   std::size_t dims[3] = {patches, columns, pages};
-  MatVar var(Mat_VarCreate(variable.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, 3, dims, data.data(), MAT_F_DONT_COPY_DATA));
+  MatVar var(Mat_VarCreate(variable.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, 3, dims, data.data(),
+                           MAT_F_DONT_COPY_DATA));
   if (!var) return Error(Errc::kInternal, path + ": cannot create variable '" + variable + "'");
   if (Mat_VarWrite(mat.get(), var.get(), MAT_COMPRESSION_NONE) != 0) {
     return Error(Errc::kIo, path + ": writing variable '" + variable + "' failed");
@@ -453,7 +463,8 @@ Status WriteGeoPivMat(const std::string& path, const std::string& variable,
 #endif
 }
 
-Expected<PixelField> ReadPixelField(const std::string& path, FieldFormat format, const GeoPivOptions& geopiv) {
+Expected<PixelField> ReadPixelField(const std::string& path, FieldFormat format,
+                                    const GeoPivOptions& geopiv) {
   switch (format) {
     case FieldFormat::kCsv:
       return ReadPixelCsv(path);
@@ -505,7 +516,8 @@ Status WriteWorldCsv(const std::string& path, const PixelField& field,
     row.push_back(FormatNumber(mapped[i]->position_mm.y()));
     if (field.has_displacement) {
       if (!mapped[i]->displacement_mm) {
-        return Error(Errc::kInternal, "WriteWorldCsv: point " + std::to_string(i) + " has no mapped displacement");
+        return Error(Errc::kInternal,
+                     "WriteWorldCsv: point " + std::to_string(i) + " has no mapped displacement");
       }
       row.push_back(FormatNumber(mapped[i]->displacement_mm->x()));
       row.push_back(FormatNumber(mapped[i]->displacement_mm->y()));
@@ -532,8 +544,9 @@ Expected<std::vector<WorldSample>> ReadWorldCsv(const std::string& path) {
   if (!missing.empty()) {
     std::string list;
     for (const auto& m : missing) list += (list.empty() ? "" : ", ") + m;
-    return Error(Errc::kParse, path + ":1: missing column(s) " + list +
-                                   " (merge needs world positions and displacements, as `transform` writes them)");
+    return Error(Errc::kParse,
+                 path + ":1: missing column(s) " + list +
+                     " (merge needs world positions and displacements, as `transform` writes them)");
   }
   std::vector<WorldSample> samples;
   for (const auto& row : table.rows) {

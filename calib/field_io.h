@@ -5,15 +5,15 @@
 //  - CSV: a header row holding at least u_px,v_px and optionally du_px,dv_px; every other column is carried
 //    through unchanged. RFC 4180 quoting ("a,b", "say ""hi""") is understood. Blank lines are skipped.
 //  - DICe solution files (DICe_solution_N.txt): "***" comment lines, then a header row naming the columns
-//    (SUBSET_ID,COORDINATE_X,COORDINATE_Y,DISPLACEMENT_X,DISPLACEMENT_Y,...,SIGMA,...,STATUS_FLAG,...), comma-
-//    or whitespace-separated. Columns are found by name. DICe's image coordinates are already 0-based at pixel
-//    centres. A subset whose correlation failed is written by DICe with SIGMA = -1 (Schema::record_failed_step)
-//    and a failure STATUS_FLAG; those rows are dropped and counted.
+//    (SUBSET_ID,COORDINATE_X,COORDINATE_Y,DISPLACEMENT_X,DISPLACEMENT_Y,...,SIGMA,...,STATUS_FLAG,...),
+//    comma- or whitespace-separated. Columns are found by name. DICe's image coordinates are already 0-based
+//    at pixel centres. A subset whose correlation failed is written by DICe with SIGMA = -1
+//    (Schema::record_failed_step) and a failure STATUS_FLAG; those rows are dropped and counted.
 //  - GeoPIV-RG .mat output (needs matio): a numeric array [patches x (1 + images) x >= 2] as GeoPIV-RG's
 //    post-processing tools read it: column 1 the patch number, column 1 + k the patch centre in image k,
-//    page 1 the horizontal and page 2 the vertical pixel position, both MATLAB 1-based (centre of the top-left
-//    pixel = (1, 1)); they are converted by subtracting 1. Positions come from the reference image, the
-//    displacement from reference to deformed image. Patches with NaN positions are dropped and counted.
+//    page 1 the horizontal and page 2 the vertical pixel position, both MATLAB 1-based (centre of the
+//    top-left pixel = (1, 1)); they are converted by subtracting 1. Positions come from the reference image,
+//    the displacement from reference to deformed image. Patches with NaN positions are dropped and counted.
 #pragma once
 
 #include <Eigen/Core>
@@ -33,8 +33,8 @@ struct PixelPoint {
 };
 
 struct PixelField {
-  std::string source;                // the input's path, for messages
-  std::vector<std::string> columns;  // the input's own columns, written through to the output
+  std::string source;                  // the input's path, for messages
+  std::vector<std::string> columns;    // the input's own columns, written through to the output
   bool pixel_columns_present = false;  // true when `columns` already holds u_px,v_px (CSV input)
   bool has_displacement = false;
   std::vector<PixelPoint> points;
@@ -56,8 +56,8 @@ struct GeoPivOptions {
 bool GeoPivSupported();  // false when built without matio
 Expected<PixelField> ReadGeoPivMat(const std::string& path, const GeoPivOptions& options);
 
-// Writes a GeoPIV-RG style array (layout above) — for exporting synthetic fields and for tests. `x_1based` and
-// `y_1based` are [patch][image] positions in MATLAB's 1-based pixel convention.
+// Writes a GeoPIV-RG style array (layout above) — for exporting synthetic fields and for tests. `x_1based`
+// and `y_1based` are [patch][image] positions in MATLAB's 1-based pixel convention.
 Status WriteGeoPivMat(const std::string& path, const std::string& variable,
                       const std::vector<std::vector<double>>& x_1based,
                       const std::vector<std::vector<double>>& y_1based);

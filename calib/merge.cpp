@@ -36,7 +36,8 @@ Expected<MergeResult> MergeFields(const std::vector<std::vector<WorldSample>>& c
       const double fy = std::floor(sample.position_mm.y() / grid_mm);
       if (std::abs(fx) > 1e15 || std::abs(fy) > 1e15) {
         return Error(Errc::kInvalidArgument, "merge: camera " + std::to_string(c + 1) + " line " +
-                                                 std::to_string(sample.source_line) + ": position out of range");
+                                                 std::to_string(sample.source_line) +
+                                                 ": position out of range");
       }
       CameraCell& cell = grid[{static_cast<long>(fy), static_cast<long>(fx)}][c];
       cell.sum += sample.displacement_mm;
@@ -49,7 +50,8 @@ Expected<MergeResult> MergeFields(const std::vector<std::vector<WorldSample>>& c
     MergedCell cell;
     cell.iy = key.first;
     cell.ix = key.second;
-    cell.centre_mm = {(static_cast<double>(cell.ix) + 0.5) * grid_mm, (static_cast<double>(cell.iy) + 0.5) * grid_mm};
+    cell.centre_mm = {(static_cast<double>(cell.ix) + 0.5) * grid_mm,
+                      (static_cast<double>(cell.iy) + 0.5) * grid_mm};
     std::vector<Eigen::Vector2d> means;
     for (const auto& [camera, acc] : per_camera) {
       means.push_back(acc.sum / acc.count);

@@ -5,10 +5,10 @@
 // Output CSV columns (WriteMergedCsv):
 //   ix, iy        grid cell indices: the cell spans [ix*G, (ix+1)*G) x [iy*G, (iy+1)*G) mm
 //   x_mm, y_mm    the cell centre, ((ix + 0.5) G, (iy + 0.5) G)
-//   dx_mm, dy_mm  mean displacement: per camera the mean of its samples in the cell, then the mean over cameras
-//   n_cameras     cameras with at least one sample in the cell
-//   n_samples     samples in the cell, all cameras
-//   spread_mm     largest distance between two cameras' mean displacements in the cell (0 if n_cameras = 1)
+//   dx_mm, dy_mm  mean displacement: per camera the mean of its samples in the cell, then the mean over
+//   cameras n_cameras     cameras with at least one sample in the cell n_samples     samples in the cell, all
+//   cameras spread_mm     largest distance between two cameras' mean displacements in the cell (0 if
+//   n_cameras = 1)
 #pragma once
 
 #include <string>
@@ -29,8 +29,8 @@ struct MergedCell {
 };
 
 struct MergeResult {
-  std::vector<MergedCell> cells;  // sorted by iy, then ix
-  int overlap_cells = 0;          // cells seen by two or more cameras
+  std::vector<MergedCell> cells;    // sorted by iy, then ix
+  int overlap_cells = 0;            // cells seen by two or more cameras
   double mean_disagreement_mm = 0;  // mean of spread_mm over the overlap cells
   double max_disagreement_mm = 0;
 };

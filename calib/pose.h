@@ -31,7 +31,7 @@ namespace camrig::calib {
 struct PoseOptions {
   std::optional<FlatWindow> window;  // the board was photographed through this window
   double huber_px = 1.0;             // robust loss scale of the first refinement
-  double outlier_px = 1.0;           // corners with a larger residual (and > 5 x RMS) are dropped, then re-solved
+  double outlier_px = 1.0;  // corners with a larger residual (and > 5 x RMS) are dropped, then re-solved
   int min_corners = 6;
 };
 
@@ -45,14 +45,16 @@ struct WindowPose {
   std::array<double, 6> stddev{};
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();  // not kept in pose.yaml
   std::optional<FlatWindow> window;
-  // The paper's rotation + scale + translation fitted to the same corners, for `transform --method similarity`.
+  // The paper's rotation + scale + translation fitted to the same corners, for `transform --method
+  // similarity`.
   std::optional<SimilarityMap> similarity;
   int image_width = 0, image_height = 0;
 };
 
 // From detected corners (ids index board.CornersWorld(); pixel-centre convention).
 Expected<WindowPose> EstimateWindowPose(const CharucoBoard& board, const CameraIntrinsics& camera,
-                                        const std::vector<int>& ids, const std::vector<Eigen::Vector2d>& corners_px,
+                                        const std::vector<int>& ids,
+                                        const std::vector<Eigen::Vector2d>& corners_px,
                                         const PoseOptions& options);
 
 // Detects the board in a greyscale photo (calib/charuco_detection.h), then EstimateWindowPose.

@@ -29,7 +29,8 @@ const char* const kStddevNames[6] = {"rx", "ry", "rz", "tx", "ty", "tz"};
 Status GetVector3(const YamlNode& node, const std::string& key, Eigen::Vector3d* out) {
   std::vector<double> values;
   CAMRIG_RETURN_IF_ERROR(node.Get(key, &values));
-  if (values.size() != 3) return node.ErrorAt(key, "expected 3 numbers, got " + std::to_string(values.size()));
+  if (values.size() != 3)
+    return node.ErrorAt(key, "expected 3 numbers, got " + std::to_string(values.size()));
   *out = Eigen::Vector3d(values[0], values[1], values[2]);
   return OkStatus();
 }
@@ -40,7 +41,8 @@ Status WritePoseYaml(const std::string& path, const WindowPose& pose) {
   const Rigid3d& p = pose.cam_from_world;
   std::ostringstream out;
   out << "# camrig-calib pose: x_cam = R * x_world + t. World frame: the board plane, origin at the outer\n"
-         "# lower-left corner of the printed board held upright, x right along the bottom edge, y up the left\n"
+         "# lower-left corner of the printed board held upright, x right along the bottom edge, y up the "
+         "left\n"
          "# edge, z towards the camera, mm.\n";
   out << "image_width: " << pose.image_width << "\n";
   out << "image_height: " << pose.image_height << "\n";
@@ -56,16 +58,17 @@ Status WritePoseYaml(const std::string& path, const WindowPose& pose) {
   out << "corners_used: " << pose.corners_used << "\n";
   out << "corners_rejected: " << pose.corners_rejected << "\n";
   out << "stddev:\n";
-  for (int i = 0; i < 6; ++i) out << "  " << kStddevNames[i] << ": " << Num(pose.stddev[static_cast<std::size_t>(i)]) << "\n";
+  for (int i = 0; i < 6; ++i)
+    out << "  " << kStddevNames[i] << ": " << Num(pose.stddev[static_cast<std::size_t>(i)]) << "\n";
   if (pose.window) {
     out << "window:\n  thickness_mm: " << Num(pose.window->thickness_mm)
         << "\n  refractive_index: " << Num(pose.window->refractive_index) << "\n";
   }
   if (pose.similarity) {
     const SimilarityMap& s = *pose.similarity;
-    out << "similarity:\n  scale_mm_per_px: " << Num(s.scale_mm_per_px) << "\n  rotation_rad: " << Num(s.rotation_rad)
-        << "\n  translation_mm: " << List(s.translation_mm) << "\n  fit_rms_mm: " << Num(s.fit_rms_mm)
-        << "\n  points_used: " << s.points_used << "\n";
+    out << "similarity:\n  scale_mm_per_px: " << Num(s.scale_mm_per_px)
+        << "\n  rotation_rad: " << Num(s.rotation_rad) << "\n  translation_mm: " << List(s.translation_mm)
+        << "\n  fit_rms_mm: " << Num(s.fit_rms_mm) << "\n  points_used: " << s.points_used << "\n";
   }
   return WriteFileAtomic(path, out.str());
 }
@@ -73,9 +76,9 @@ Status WritePoseYaml(const std::string& path, const WindowPose& pose) {
 Expected<WindowPose> ReadPoseYaml(const std::string& path) {
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlFile(path));
   if (!root.IsMap()) return root.ErrorAt("", "expected a mapping (a pose.yaml written by camrig-calib pose)");
-  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys({"image_width", "image_height", "rvec", "tvec_mm", "rotation",
-                                              "camera_position_mm", "rms_px", "corners_used", "corners_rejected",
-                                              "stddev", "window", "similarity"}));
+  CAMRIG_RETURN_IF_ERROR(
+      root.CheckKnownKeys({"image_width", "image_height", "rvec", "tvec_mm", "rotation", "camera_position_mm",
+                           "rms_px", "corners_used", "corners_rejected", "stddev", "window", "similarity"}));
   WindowPose pose;
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_width", 0, 1 << 20, &pose.image_width, false));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_height", 0, 1 << 20, &pose.image_height, false));

@@ -6,8 +6,8 @@ namespace camrig::calib {
 
 Status ValidateWindow(const FlatWindow& window) {
   if (!std::isfinite(window.thickness_mm) || window.thickness_mm < 0) {
-    return Error(Errc::kInvalidArgument,
-                 "window thickness must be a finite number of mm >= 0, got " + std::to_string(window.thickness_mm));
+    return Error(Errc::kInvalidArgument, "window thickness must be a finite number of mm >= 0, got " +
+                                             std::to_string(window.thickness_mm));
   }
   if (!std::isfinite(window.refractive_index) || window.refractive_index < 1 || window.refractive_index > 3) {
     return Error(Errc::kInvalidArgument,
@@ -24,10 +24,11 @@ std::optional<Eigen::Vector2d> PixelToWorldPlaneThroughWindow(const CameraIntrin
   if (!normalized) return std::nullopt;
   const Rigid3d world_from_cam = cam_from_world.Inverse();
   const Eigen::Vector3d origin = world_from_cam.translation;
-  const Eigen::Vector3d direction = world_from_cam.rotation * Eigen::Vector3d(normalized->x(), normalized->y(), 1);
+  const Eigen::Vector3d direction =
+      world_from_cam.rotation * Eigen::Vector3d(normalized->x(), normalized->y(), 1);
   Eigen::Vector2d hit;
-  if (!TraceThroughWindowToPlane(origin.data(), direction.data(), window.thickness_mm, window.refractive_index,
-                                 hit.data())) {
+  if (!TraceThroughWindowToPlane(origin.data(), direction.data(), window.thickness_mm,
+                                 window.refractive_index, hit.data())) {
     return std::nullopt;
   }
   return hit;

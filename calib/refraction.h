@@ -29,8 +29,8 @@ Status ValidateWindow(const FlatWindow& window);
 // window slab to the measurement plane z = 0. Writes the hit's (x, y). Returns false when the ray does not
 // travel towards the plane or starts inside the slab. Templated so Ceres can differentiate it.
 template <typename T>
-bool TraceThroughWindowToPlane(const T* origin, const T* direction, double thickness_mm, double refractive_index,
-                               T* hit_xy) {
+bool TraceThroughWindowToPlane(const T* origin, const T* direction, double thickness_mm,
+                               double refractive_index, T* hit_xy) {
   using std::sqrt;
   if (!(direction[2] < T(0)) || origin[2] < T(thickness_mm)) return false;
   // Enter the slab at its outer face z = T.
@@ -38,7 +38,8 @@ bool TraceThroughWindowToPlane(const T* origin, const T* direction, double thick
   const T entry_x = origin[0] + to_face * direction[0];
   const T entry_y = origin[1] + to_face * direction[1];
   // Snell at a face with normal z: the tangential part of the unit direction shrinks by 1/n.
-  const T norm = sqrt(direction[0] * direction[0] + direction[1] * direction[1] + direction[2] * direction[2]);
+  const T norm =
+      sqrt(direction[0] * direction[0] + direction[1] * direction[1] + direction[2] * direction[2]);
   const T tx = direction[0] / (norm * T(refractive_index));
   const T ty = direction[1] / (norm * T(refractive_index));
   const T tz = sqrt(T(1) - tx * tx - ty * ty);  // > 0 for n >= 1

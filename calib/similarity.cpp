@@ -7,7 +7,9 @@
 namespace camrig::calib {
 namespace {
 
-Eigen::Vector2d FlipV(const Eigen::Vector2d& undistorted) { return {undistorted.x(), -undistorted.y()}; }
+Eigen::Vector2d FlipV(const Eigen::Vector2d& undistorted) {
+  return {undistorted.x(), -undistorted.y()};
+}
 
 }  // namespace
 
@@ -24,7 +26,8 @@ std::optional<Eigen::Vector2d> SimilarityMap::Apply(const CameraIntrinsics& came
   return scale_mm_per_px * (Eigen::Rotation2Dd(rotation_rad) * FlipV(*undistorted)) + translation_mm;
 }
 
-Expected<SimilarityMap> FitSimilarity(const CameraIntrinsics& camera, const std::vector<Eigen::Vector2d>& pixels,
+Expected<SimilarityMap> FitSimilarity(const CameraIntrinsics& camera,
+                                      const std::vector<Eigen::Vector2d>& pixels,
                                       const std::vector<Eigen::Vector2d>& world_xy) {
   if (pixels.size() != world_xy.size()) {
     return Error(Errc::kInvalidArgument, "similarity fit: " + std::to_string(pixels.size()) + " pixels but " +
@@ -63,7 +66,8 @@ Expected<SimilarityMap> FitSimilarity(const CameraIntrinsics& camera, const std:
   // Collinear points leave the rotation undetermined: the scatter's smaller eigenvalue vanishes.
   const double half_trace = 0.5 * (sxx + syy);
   const double smaller = half_trace - std::sqrt(0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy);
-  if (!(smaller > 1e-12 * half_trace)) return Error(Errc::kInvalidArgument, "similarity fit: the points are collinear");
+  if (!(smaller > 1e-12 * half_trace))
+    return Error(Errc::kInvalidArgument, "similarity fit: the points are collinear");
   SimilarityMap map;
   map.scale_mm_per_px = std::hypot(num_re, num_im) / (sxx + syy);
   map.rotation_rad = std::atan2(num_im, num_re);

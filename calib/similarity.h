@@ -31,7 +31,8 @@ std::optional<Eigen::Vector2d> UndistortPixel(const CameraIntrinsics& camera, co
 
 // Least-squares similarity (Umeyama) from detected board corners to their world (x, y). Needs >= 3 points
 // that are not collinear.
-Expected<SimilarityMap> FitSimilarity(const CameraIntrinsics& camera, const std::vector<Eigen::Vector2d>& pixels,
+Expected<SimilarityMap> FitSimilarity(const CameraIntrinsics& camera,
+                                      const std::vector<Eigen::Vector2d>& pixels,
                                       const std::vector<Eigen::Vector2d>& world_xy);
 
 }  // namespace camrig::calib

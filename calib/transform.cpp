@@ -19,7 +19,8 @@ PixelToPlaneMapper PixelToPlaneMapper::Ray(const CameraIntrinsics& camera, const
   return mapper;
 }
 
-PixelToPlaneMapper PixelToPlaneMapper::Similarity(const CameraIntrinsics& camera, const SimilarityMap& similarity) {
+PixelToPlaneMapper PixelToPlaneMapper::Similarity(const CameraIntrinsics& camera,
+                                                  const SimilarityMap& similarity) {
   PixelToPlaneMapper mapper;
   mapper.method_ = MappingMethod::kSimilarity;
   mapper.camera_ = camera;

@@ -115,14 +115,24 @@ Status WriteState(int fd, const std::string& path, const LineState& state) {
   return OkStatus();
 }
 
-Expected<UniqueFd> OpenStateFile(const std::string& path) {
-  UniqueFd fd(::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666));
+// Outputs open the state for writing; inputs only read it (flock works on a read-only descriptor), so a
+// node may subscribe to a line whose state file another user created.
+Expected<UniqueFd> OpenStateFile(const std::string& path, bool for_writing) {
+  UniqueFd fd(::open(path.c_str(), (for_writing ? O_RDWR : O_RDONLY) | O_CLOEXEC));
+  if (!fd.valid() && errno == ENOENT) {
+    fd.reset(::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666));  // empty: a line never driven is low
+    if (fd.valid()) ::fchmod(fd.get(), 0666);
+  }
   if (!fd.valid()) return SystemError("opening " + path, errno);
   return fd;
 }
 
 Status MakeLineDir(const std::string& dir) {
-  if (::mkdir(dir.c_str(), 0777) != 0 && errno != EEXIST) return SystemError("creating " + dir, errno);
+  if (::mkdir(dir.c_str(), 0777) == 0) {
+    ::chmod(dir.c_str(), 01777);  // like /tmp: anyone may subscribe, nobody removes others' sockets
+  } else if (errno != EEXIST) {
+    return SystemError("creating " + dir, errno);
+  }
   return OkStatus();
 }
 
@@ -344,6 +354,11 @@ Status CreateFakeBus(const std::string& bus_path) {
   std::error_code ec;
   std::filesystem::create_directories(bus_path, ec);
   if (ec) return Error(Errc::kIo, "creating fake GPIO bus '" + bus_path + "': " + ec.message());
+  // Like /tmp: a master and nodes running as different users meet here (the sticky bit keeps each
+  // user's files their own).
+  std::filesystem::permissions(bus_path, std::filesystem::perms::all | std::filesystem::perms::sticky_bit,
+                               ec);
+  if (ec) return Error(Errc::kIo, "setting permissions of fake GPIO bus '" + bus_path + "': " + ec.message());
   const std::string marker = bus_path + "/" + kMarker;
   UniqueFd fd(::open(marker.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644));
   if (!fd.valid()) return SystemError("creating " + marker, errno);
@@ -367,7 +382,7 @@ Expected<std::unique_ptr<EdgeSource>> OpenFakeEdgeSource(const LineConfig& confi
   CAMRIG_RETURN_IF_ERROR(CheckBusExists(config.bus_path));
   const LinePaths paths = PathsFor(config.bus_path, config.line);
   CAMRIG_RETURN_IF_ERROR(MakeLineDir(paths.dir));
-  CAMRIG_ASSIGN_OR_RETURN(UniqueFd state_fd, OpenStateFile(paths.state));
+  CAMRIG_ASSIGN_OR_RETURN(UniqueFd state_fd, OpenStateFile(paths.state, /*for_writing=*/false));
 
   const std::string socket_path = paths.dir + "/" + std::to_string(::getpid()) + "-" +
                                   std::to_string(g_socket_counter.fetch_add(1)) + kSocketSuffix;
@@ -388,9 +403,9 @@ Expected<std::unique_ptr<OutputLine>> OpenFakeOutputLine(const LineConfig& confi
   CAMRIG_RETURN_IF_ERROR(CheckBusExists(config.bus_path));
   const LinePaths paths = PathsFor(config.bus_path, config.line);
   CAMRIG_RETURN_IF_ERROR(MakeLineDir(paths.dir));
-  CAMRIG_ASSIGN_OR_RETURN(UniqueFd state_fd, OpenStateFile(paths.state));
+  CAMRIG_ASSIGN_OR_RETURN(UniqueFd state_fd, OpenStateFile(paths.state, /*for_writing=*/true));
 
-  UniqueFd driver_fd(::open(paths.driver.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666));
+  UniqueFd driver_fd(::open(paths.driver.c_str(), O_RDONLY | O_CREAT | O_CLOEXEC, 0666));  // only flocked
   if (!driver_fd.valid()) return SystemError("opening " + paths.driver, errno);
   if (::flock(driver_fd.get(), LOCK_EX | LOCK_NB) != 0) {
     if (errno == EWOULDBLOCK) {

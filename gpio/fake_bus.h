@@ -27,7 +27,8 @@
 
 namespace camrig {
 
-// Creates the bus directory (and its parents) with its marker. Idempotent.
+// Creates the bus directory (and its parents) with its marker, mode 01777 so that a master and nodes
+// running as different users can meet there. Idempotent.
 Status CreateFakeBus(const std::string& bus_path);
 // Removes a bus created by CreateFakeBus and everything in it. A missing bus is not an error.
 Status RemoveFakeBus(const std::string& bus_path);

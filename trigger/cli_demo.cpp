@@ -9,7 +9,8 @@ void AddDemoCommand(CLI::App& app, int& exit_code) {
   CLI::App* command = app.add_subcommand(
       "demo", "Run a 4-camera rig on this machine (fake GPIO bus, synthetic cameras), trigger it and verify");
   command->add_option("--out", options->out_dir, "Output directory")->capture_default_str();
-  command->add_option("--node-binary", options->node_binary, "camrig-node to run (default: beside camrig, or PATH)");
+  command->add_option("--node-binary", options->node_binary,
+                      "camrig-node to run (default: beside camrig, or PATH)");
   command->add_option("--session", options->session, "Session name")->capture_default_str();
   command->add_option("--triggers", options->triggers, "Number of triggers")
       ->check(CLI::Range(1, 10'000))
@@ -26,7 +27,8 @@ void AddDemoCommand(CLI::App& app, int& exit_code) {
   command->add_option("--frame-rate", options->frame_rate, "Sensor frame rate of the synthetic cameras")
       ->check(CLI::Range(1.0, 60.0))
       ->capture_default_str();
-  command->add_option("--ready-timeout-s", options->ready_timeout_s, "How long to wait for the nodes to start")
+  command
+      ->add_option("--ready-timeout-s", options->ready_timeout_s, "How long to wait for the nodes to start")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   command->add_flag("--verbose", options->verbose, "Nodes log at debug level");

@@ -63,7 +63,8 @@ int RunArm(const NodeFlags& flags) {
     failed += result.ok ? 0 : 1;
   }
   if (failed > 0) {
-    std::cout << failed << " of " << rig->nodes.size() << " nodes not armed for session " << flags.session << "\n";
+    std::cout << failed << " of " << rig->nodes.size() << " nodes not armed for session " << flags.session
+              << "\n";
     return 1;
   }
   std::cout << "session " << flags.session << " armed on " << rig->nodes.size() << " nodes\n";

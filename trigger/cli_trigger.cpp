@@ -47,7 +47,8 @@ int RunTrigger(const TriggerFlags& flags, CLI::App& command) {
   }
   if (!flags.line.empty()) line.line = flags.line;
 
-  const int modes = (flags.single ? 1 : 0) + (command.count("--count") > 0 ? 1 : 0) + (flags.gate_s > 0 ? 1 : 0);
+  const int modes =
+      (flags.single ? 1 : 0) + (command.count("--count") > 0 ? 1 : 0) + (flags.gate_s > 0 ? 1 : 0);
   if (modes > 1) {
     std::cerr << "camrig trigger: --single, --count and --gate-s exclude each other\n";
     return 2;
@@ -86,12 +87,14 @@ void AddTriggerCommand(CLI::App& app, int& exit_code) {
   CLI::App* command = app.add_subcommand(
       "trigger", "Drive the trigger output line: one pulse, a train of pulses, or a gate (line held high)");
   command->add_option("--rig", flags->rig, "Rig config (output line and defaults)")->capture_default_str();
-  command->add_option("--bus", flags->bus, "Use the fake GPIO bus in this directory instead of the rig's output");
+  command->add_option("--bus", flags->bus,
+                      "Use the fake GPIO bus in this directory instead of the rig's output");
   command->add_option("--line", flags->line, "Output line name (overrides the rig config)");
   command->add_flag("--single", flags->single, "One pulse");
   command->add_option("--count", flags->count, "Number of pulses")->check(CLI::Range(1, 100'000'000));
   command->add_option("--rate", flags->rate_hz, "Pulses per second")->check(CLI::PositiveNumber);
-  command->add_option("--width-ms", flags->width_ms, "Pulse width in milliseconds")->check(CLI::PositiveNumber);
+  command->add_option("--width-ms", flags->width_ms, "Pulse width in milliseconds")
+      ->check(CLI::PositiveNumber);
   command->add_option("--gate-s", flags->gate_s, "Hold the line high this many seconds (gated video)")
       ->check(CLI::PositiveNumber);
   command->add_flag("--no-realtime", flags->no_realtime, "Do not try SCHED_FIFO + mlockall");

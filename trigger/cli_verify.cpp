@@ -69,11 +69,13 @@ void AddVerifyCommand(CLI::App& app, int& exit_code) {
   command->add_flag("--no-decode", flags->no_decode, "Do not decode images (only check they exist)");
   command->add_option("--expect-triggers", flags->expect_triggers, "Number of triggers that were fired")
       ->check(CLI::NonNegativeNumber);
-  command->add_option("--max-edge-spread-us", flags->max_edge_spread_us,
-                      "Largest spread of edge times across cameras")
+  command
+      ->add_option("--max-edge-spread-us", flags->max_edge_spread_us,
+                   "Largest spread of edge times across cameras")
       ->check(CLI::NonNegativeNumber);
-  command->add_option("--max-sensor-spread-us", flags->max_sensor_spread_us,
-                      "Largest spread of frame times across cameras")
+  command
+      ->add_option("--max-sensor-spread-us", flags->max_sensor_spread_us,
+                   "Largest spread of frame times across cameras")
       ->check(CLI::NonNegativeNumber);
   command->add_option("--max-edge-to-frame-ms", flags->max_edge_to_frame_ms, "Largest |frame - edge| delay")
       ->check(CLI::NonNegativeNumber);

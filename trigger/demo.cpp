@@ -11,17 +11,20 @@
 namespace camrig {
 namespace {
 
-void Say(const std::string& what) { std::cout << "camrig demo: " << what << std::endl; }
+void Say(const std::string& what) {
+  std::cout << "camrig demo: " << what << std::endl;
+}
 
 Status RunRig(const DemoOptions& options, const std::atomic<bool>* stop, LocalRig& rig) {
   CAMRIG_RETURN_IF_ERROR(rig.Prepare());
   Say("node binary " + rig.node_binary());
   char what[256];
-  std::snprintf(what, sizeof what,
-                "starting %zu nodes: %dx%d synthetic cameras, 2x2 over a %.0f x %.0f mm speckle plane from %.0f mm;"
-                " logs in %s",
-                rig.cameras().size(), options.width, options.height, kLocalPlaneWidthMm, kLocalPlaneHeightMm,
-                rig.standoff_mm(), rig.paths().logs.c_str());
+  std::snprintf(
+      what, sizeof what,
+      "starting %zu nodes: %dx%d synthetic cameras, 2x2 over a %.0f x %.0f mm speckle plane from %.0f mm;"
+      " logs in %s",
+      rig.cameras().size(), options.width, options.height, kLocalPlaneWidthMm, kLocalPlaneHeightMm,
+      rig.standoff_mm(), rig.paths().logs.c_str());
   Say(what);
   CAMRIG_RETURN_IF_ERROR(rig.Start());
   CAMRIG_RETURN_IF_ERROR(rig.WaitUntilReady());
@@ -33,7 +36,8 @@ Status RunRig(const DemoOptions& options, const std::atomic<bool>* stop, LocalRi
   }
   Say("session " + options.session + " armed on every node");
 
-  CAMRIG_ASSIGN_OR_RETURN(const PulsePlan plan, MakePulsePlan(options.triggers, options.rate_hz, options.width_ms));
+  CAMRIG_ASSIGN_OR_RETURN(const PulsePlan plan,
+                          MakePulsePlan(options.triggers, options.rate_hz, options.width_ms));
   std::snprintf(what, sizeof what, "firing %d triggers at %.3g Hz (%.3g ms pulses)", options.triggers,
                 options.rate_hz, options.width_ms);
   Say(what);

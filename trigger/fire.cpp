@@ -22,7 +22,8 @@ RealtimeSetup EnterRealtime() {
   if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
     setup.locked = true;
   } else {
-    setup.note += std::string(setup.note.empty() ? "" : "; ") + "mlockall refused (" + std::strerror(errno) + ")";
+    setup.note +=
+        std::string(setup.note.empty() ? "" : "; ") + "mlockall refused (" + std::strerror(errno) + ")";
   }
   return setup;
 }
@@ -55,8 +56,9 @@ std::string FormatFireResult(const FireResult& result) {
   out += line;
   auto row = [&](const char* what, const TimingSummary& s) {
     if (s.samples == 0) return;
-    std::snprintf(line, sizeof line, "  %s vs schedule (us, %zu): min %.1f  median %.1f  max %.1f  p99 %.1f\n",
-                  what, s.samples, s.min_us, s.median_us, s.max_us, s.p99_us);
+    std::snprintf(line, sizeof line,
+                  "  %s vs schedule (us, %zu): min %.1f  median %.1f  max %.1f  p99 %.1f\n", what, s.samples,
+                  s.min_us, s.median_us, s.max_us, s.p99_us);
     out += line;
   };
   row("drive error, all edges", result.error_us);
@@ -73,12 +75,17 @@ std::string FormatFireResult(const FireResult& result) {
 
 nlohmann::json FireResultToJson(const FireResult& result) {
   auto timing = [](const TimingSummary& s) {
-    return nlohmann::json{{"samples", s.samples}, {"min_us", s.min_us}, {"median_us", s.median_us},
-                          {"max_us", s.max_us}, {"p99_us", s.p99_us}};
+    return nlohmann::json{{"samples", s.samples},
+                          {"min_us", s.min_us},
+                          {"median_us", s.median_us},
+                          {"max_us", s.max_us},
+                          {"p99_us", s.p99_us}};
   };
   nlohmann::json drives = nlohmann::json::array();
   for (const DriveRecord& d : result.train.drives) {
-    drives.push_back({{"pulse", d.planned.pulse}, {"high", d.planned.high}, {"deadline_ns", d.planned.deadline},
+    drives.push_back({{"pulse", d.planned.pulse},
+                      {"high", d.planned.high},
+                      {"deadline_ns", d.planned.deadline},
                       {"driven_ns", d.driven}});
   }
   return {{"pulses_fired", result.train.pulses_fired},
@@ -86,10 +93,11 @@ nlohmann::json FireResultToJson(const FireResult& result) {
           {"start_ns", result.start},
           {"error", timing(result.error_us)},
           {"rising_error", timing(result.rising_error_us)},
-          {"realtime", {{"requested", result.realtime.requested},
-                        {"sched_fifo", result.realtime.fifo},
-                        {"mlockall", result.realtime.locked},
-                        {"note", result.realtime.note}}},
+          {"realtime",
+           {{"requested", result.realtime.requested},
+            {"sched_fifo", result.realtime.fifo},
+            {"mlockall", result.realtime.locked},
+            {"note", result.realtime.note}}},
           {"drives", drives}};
 }
 

@@ -3,9 +3,8 @@
 #pragma once
 
 #include <atomic>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "gpio/gpio.h"
 #include "trigger/pulse_train.h"

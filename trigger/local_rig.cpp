@@ -45,7 +45,8 @@ std::string RigYaml(const LocalRigPaths& paths, const std::vector<RigNode>& node
   for (const RigNode& n : nodes) {
     y << "  - {name: " << n.name << ", camera_id: " << n.camera_id << ", control: \"" << n.control << "\"}\n";
   }
-  y << "output:\n  backend: fake\n  bus_path: " << paths.bus.string() << "\n  line: " << kLocalTriggerLine << "\n"
+  y << "output:\n  backend: fake\n  bus_path: " << paths.bus.string() << "\n  line: " << kLocalTriggerLine
+    << "\n"
     << "storage:\n  path: " << paths.storage.string() << "\n";
   return y.str();
 }
@@ -54,9 +55,11 @@ std::string RigYaml(const LocalRigPaths& paths, const std::vector<RigNode>& node
 Status PrepareOutDir(const LocalRigPaths& paths) {
   std::error_code ec;
   if (fs::exists(paths.out, ec)) {
-    if (!fs::is_directory(paths.out, ec)) return Error(Errc::kInvalidArgument, paths.out.string() + ": not a directory");
+    if (!fs::is_directory(paths.out, ec))
+      return Error(Errc::kInvalidArgument, paths.out.string() + ": not a directory");
     if (!fs::is_empty(paths.out, ec) && !fs::exists(paths.out / kOutMarker)) {
-      return Error(Errc::kInvalidArgument, paths.out.string() + ": exists and is not a camrig demo directory (no " +
+      return Error(Errc::kInvalidArgument, paths.out.string() +
+                                               ": exists and is not a camrig demo directory (no " +
                                                kOutMarker + "); choose another --out");
     }
     if (fs::exists(paths.bus)) CAMRIG_RETURN_IF_ERROR(RemoveFakeBus(paths.bus.string()));
@@ -69,7 +72,8 @@ Status PrepareOutDir(const LocalRigPaths& paths) {
     CAMRIG_RETURN_IF_ERROR(MakeDirectories(p.string()));
   }
   CAMRIG_RETURN_IF_ERROR(WriteFileAtomic((paths.out / kOutMarker).string(), "camrig local rig output\n"));
-  CAMRIG_RETURN_IF_ERROR(WriteFileAtomic((paths.storage / kStorageMarker).string(), "camrig local storage\n"));
+  CAMRIG_RETURN_IF_ERROR(
+      WriteFileAtomic((paths.storage / kStorageMarker).string(), "camrig local storage\n"));
   return OkStatus();
 }
 
@@ -97,7 +101,8 @@ LocalRig::LocalRig(LocalRigOptions options, const std::atomic<bool>* stop)
   const double focal_px = 3.04 / 1.12e-3 * options_.width / 3280.0;
   const double half_w = kLocalPlaneWidthMm / options_.cols / 2 * (1 + options_.overlap);
   const double half_h = kLocalPlaneHeightMm / options_.rows / 2 * (1 + options_.overlap);
-  standoff_mm_ = std::max(half_w * focal_px / (options_.width / 2.0), half_h * focal_px / (options_.height / 2.0));
+  standoff_mm_ =
+      std::max(half_w * focal_px / (options_.width / 2.0), half_h * focal_px / (options_.height / 2.0));
 
   rig_.name = "camrig-local";
   rig_.output.backend = "fake";
@@ -115,7 +120,8 @@ LocalRig::~LocalRig() {
   }
 }
 
-std::string LocalRig::NodeConfigYaml(const LocalCamera& camera) const {
+std::string LocalRig::NodeConfigYaml(std::size_t index) const {
+  const LocalCamera& camera = cameras_[index];
   std::ostringstream y;
   y << "# local rig node " << camera.camera_id << ": written by camrig (demo/bench)\n"
     << "camera_id: " << camera.camera_id << "\n"
@@ -128,7 +134,8 @@ std::string LocalRig::NodeConfigYaml(const LocalCamera& camera) const {
     << "  exposure_us: 5000\n"
     << "  synthetic:\n"
     << "    scene: speckle\n"
-    << "    speckle: {seed: 2020, region_mm: [0, 0, " << kLocalPlaneWidthMm << ", " << kLocalPlaneHeightMm << "]}\n"
+    << "    speckle: {seed: 2020, region_mm: [0, 0, " << kLocalPlaneWidthMm << ", " << kLocalPlaneHeightMm
+    << "]}\n"
     << "    # the known truth: a uniform drift plus a shear band through the middle of the plane\n"
     << "    displacement:\n"
     << "      translation_mm_per_s: [0.5, 0.0]\n"
@@ -136,6 +143,9 @@ std::string LocalRig::NodeConfigYaml(const LocalCamera& camera) const {
     << "    pose: {position_mm: [" << camera.centre_x_mm << ", " << camera.centre_y_mm << ", " << standoff_mm_
     << "], look_at_mm: [" << camera.centre_x_mm << ", " << camera.centre_y_mm << ", 0]}\n"
     << "    noise_sigma: 0.004\n"
+    << "    # one scene clock for every camera, so they all see the plane in the same state at the same time\n"
+    << "    epoch_ns: " << epoch_ns_ << "\n"
+    << "    seed: " << index + 1 << "  # sensor noise and timing jitter, per camera\n"
     << "trigger:\n"
     << "  backend: fake\n"
     << "  bus_path: " << paths_.bus.string() << "\n"
@@ -157,16 +167,18 @@ std::string LocalRig::NodeConfigYaml(const LocalCamera& camera) const {
 }
 
 Status LocalRig::Prepare() {
+  epoch_ns_ = MonotonicNow();
   CAMRIG_RETURN_IF_ERROR(PrepareOutDir(paths_));
   CAMRIG_RETURN_IF_ERROR(CreateFakeBus(paths_.bus.string()));
   bus_created_ = true;
   std::error_code ec;
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
-  CAMRIG_ASSIGN_OR_RETURN(node_binary_, FindNodeBinary(options_.node_binary, ec ? std::string() : self.string()));
-  for (const LocalCamera& camera : cameras_) {
-    CAMRIG_RETURN_IF_ERROR(MakeDirectories(paths_.Spool(camera.camera_id).string()));
-    CAMRIG_RETURN_IF_ERROR(
-        WriteFileAtomic(paths_.NodeConfig(camera.camera_id).string(), NodeConfigYaml(camera)));
+  CAMRIG_ASSIGN_OR_RETURN(node_binary_,
+                          FindNodeBinary(options_.node_binary, ec ? std::string() : self.string()));
+  for (std::size_t i = 0; i < cameras_.size(); ++i) {
+    const std::string& camera_id = cameras_[i].camera_id;
+    CAMRIG_RETURN_IF_ERROR(MakeDirectories(paths_.Spool(camera_id).string()));
+    CAMRIG_RETURN_IF_ERROR(WriteFileAtomic(paths_.NodeConfig(camera_id).string(), NodeConfigYaml(i)));
   }
   return OkStatus();
 }
@@ -223,8 +235,8 @@ Status LocalRig::CheckAlive() {
       }
     }
     if (node.exited) {
-      return Error(Errc::kUnavailable, "node " + node.camera_id + " " + DescribeExit(node.wait_status) + " (log " +
-                                           node.log.string() + "):\n" + LogTail(node.log, 12));
+      return Error(Errc::kUnavailable, "node " + node.camera_id + " " + DescribeExit(node.wait_status) +
+                                           " (log " + node.log.string() + "):\n" + LogTail(node.log, 12));
     }
   }
   return OkStatus();
@@ -288,7 +300,8 @@ Expected<bool> LocalRig::WaitUntilSaved(int triggers, Nanos timeout) {
     for (const NodeStatusRow& row : QueryRigStatus(rig_)) {
       if (!row.reachable) continue;
       const bool idle = row.status.contains(queue) && row.status.at(queue) == 0;
-      if (idle && CounterOf(row.status, "triggers") >= triggers && CounterOf(row.status, "saved") >= triggers) {
+      if (idle && CounterOf(row.status, "triggers") >= triggers &&
+          CounterOf(row.status, "saved") >= triggers) {
         ++done;
       }
     }
@@ -376,7 +389,8 @@ Expected<std::string> FindNodeBinary(const std::string& explicit_path, const std
   if (const char* path = std::getenv("PATH")) {
     std::istringstream dirs(path);
     for (std::string dir; std::getline(dirs, dir, ':');) {
-      if (!dir.empty() && executable(fs::path(dir) / "camrig-node")) return (fs::path(dir) / "camrig-node").string();
+      if (!dir.empty() && executable(fs::path(dir) / "camrig-node"))
+        return (fs::path(dir) / "camrig-node").string();
     }
   }
   std::string where;

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "common/clock.h"
 #include "common/status.h"
 #include "trigger/rig_config.h"
 
@@ -98,7 +99,7 @@ class LocalRig {
 
  private:
   Status CheckAlive();
-  std::string NodeConfigYaml(const LocalCamera& camera) const;
+  std::string NodeConfigYaml(std::size_t index) const;
   Status StartNode(const LocalCamera& camera);
 
   LocalRigOptions options_;
@@ -106,6 +107,7 @@ class LocalRig {
   LocalRigPaths paths_;
   std::vector<LocalCamera> cameras_;
   double standoff_mm_ = 0;
+  Nanos epoch_ns_ = 0;  // scene time 0 of every synthetic camera
   std::string node_binary_;
   RigConfig rig_;
   std::vector<Node> nodes_;

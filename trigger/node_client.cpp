@@ -34,7 +34,8 @@ Expected<NodeReply> ToReply(const std::string& what, const httplib::Result& resu
 }
 
 template <typename Fn>
-Expected<NodeReply> WithClient(const std::string& base_url, int timeout_ms, const std::string& what, Fn&& fn) {
+Expected<NodeReply> WithClient(const std::string& base_url, int timeout_ms, const std::string& what,
+                               Fn&& fn) {
   try {
     httplib::Client client(base_url);
     if (!client.is_valid()) return Error(Errc::kInvalidArgument, what + ": unusable URL");
@@ -45,7 +46,8 @@ Expected<NodeReply> WithClient(const std::string& base_url, int timeout_ms, cons
   }
 }
 
-std::string JsonString(const json& doc, const json::json_pointer& pointer, const std::string& fallback = "-") {
+std::string JsonString(const json& doc, const json::json_pointer& pointer,
+                       const std::string& fallback = "-") {
   if (!doc.contains(pointer)) return fallback;
   const json& value = doc.at(pointer);
   if (value.is_string()) return value.get<std::string>();
@@ -104,13 +106,13 @@ std::string FormatStatusTable(const std::vector<NodeStatusRow>& rows) {
   std::ostringstream out;
   char line[320];
   std::snprintf(line, sizeof line, "%-10s %-8s %-10s %-16s %-6s %-7s %-6s %8s %6s %7s %6s %6s  %s\n", "node",
-                "camera", "state", "session", "mode", "marker", "write", "triggers", "saved", "dropped", "spool",
-                "queue", "camera");
+                "camera", "state", "session", "mode", "marker", "write", "triggers", "saved", "dropped",
+                "spool", "queue", "camera");
   out << line;
   for (const NodeStatusRow& row : rows) {
     if (!row.reachable) {
-      std::snprintf(line, sizeof line, "%-10s %-8s %-10s %s\n", row.node.name.c_str(), row.node.camera_id.c_str(),
-                    "DOWN", row.error.c_str());
+      std::snprintf(line, sizeof line, "%-10s %-8s %-10s %s\n", row.node.name.c_str(),
+                    row.node.camera_id.c_str(), "DOWN", row.error.c_str());
       out << line;
       continue;
     }
@@ -118,15 +120,15 @@ std::string FormatStatusTable(const std::vector<NodeStatusRow>& rows) {
     using P = json::json_pointer;
     const std::string marker = JsonTrue(s, P("/storage/marker_present")) ? "yes" : "MISSING";
     const std::string writable = JsonTrue(s, P("/storage/writable")) ? "yes" : "NO";
-    const std::string camera = JsonString(s, P("/camera/description")) + " @ " +
-                               JsonString(s, P("/camera/frame_rate")) + " fps";
+    const std::string camera =
+        JsonString(s, P("/camera/description")) + " @ " + JsonString(s, P("/camera/frame_rate")) + " fps";
     std::snprintf(line, sizeof line, "%-10s %-8s %-10s %-16s %-6s %-7s %-6s %8s %6s %7s %6s %6s  %s\n",
-                  row.node.name.c_str(), JsonString(s, P("/camera_id")).c_str(), JsonString(s, P("/state")).c_str(),
-                  JsonString(s, P("/session")).c_str(), JsonString(s, P("/mode")).c_str(), marker.c_str(),
-                  writable.c_str(), JsonString(s, P("/counters/triggers")).c_str(),
-                  JsonString(s, P("/counters/saved")).c_str(), JsonString(s, P("/counters/dropped")).c_str(),
-                  JsonString(s, P("/spool/files")).c_str(), JsonString(s, P("/queue_depth")).c_str(),
-                  camera.c_str());
+                  row.node.name.c_str(), JsonString(s, P("/camera_id")).c_str(),
+                  JsonString(s, P("/state")).c_str(), JsonString(s, P("/session")).c_str(),
+                  JsonString(s, P("/mode")).c_str(), marker.c_str(), writable.c_str(),
+                  JsonString(s, P("/counters/triggers")).c_str(), JsonString(s, P("/counters/saved")).c_str(),
+                  JsonString(s, P("/counters/dropped")).c_str(), JsonString(s, P("/spool/files")).c_str(),
+                  JsonString(s, P("/queue_depth")).c_str(), camera.c_str());
     out << line;
     if (JsonString(s, P("/camera_id"), row.node.camera_id) != row.node.camera_id) {
       out << "  warning: " << row.node.name << " reports camera_id " << JsonString(s, P("/camera_id"))

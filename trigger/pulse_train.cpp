@@ -12,7 +12,8 @@ Status ValidatePulsePlan(const PulsePlan& plan) {
     if (plan.gate <= 0) return Error(Errc::kInvalidArgument, "gate duration must be > 0");
     return OkStatus();
   }
-  if (plan.count < 1) return Error(Errc::kInvalidArgument, "count must be >= 1, got " + std::to_string(plan.count));
+  if (plan.count < 1)
+    return Error(Errc::kInvalidArgument, "count must be >= 1, got " + std::to_string(plan.count));
   if (plan.width <= 0) return Error(Errc::kInvalidArgument, "pulse width must be > 0");
   if (plan.count > 1 && plan.width >= plan.period) {
     return Error(Errc::kInvalidArgument, "pulse width (" + std::to_string(plan.width / 1e6) +
@@ -94,7 +95,8 @@ Expected<PulseTrainResult> RunSchedule(OutputLine& line, DeadlineWaiter& waiter,
     }
     Expected<Nanos> driven = line.Drive(change.high);
     if (!driven.ok()) {
-      Error error = std::move(driven).error().WithContext("driving " + line.Describe() + (change.high ? " high" : " low"));
+      Error error = std::move(driven).error().WithContext("driving " + line.Describe() +
+                                                          (change.high ? " high" : " low"));
       high = true;  // the level is unknown after a failed drive: try once to leave it low
       const Status low = leave_low();
       (void)low;
@@ -125,7 +127,8 @@ TimingSummary SummarizeMicros(std::vector<double> values_us) {
 TimingSummary SummarizeDriveErrors(const std::vector<DriveRecord>& drives) {
   std::vector<double> errors;
   errors.reserve(drives.size());
-  for (const DriveRecord& d : drives) errors.push_back(static_cast<double>(d.driven - d.planned.deadline) / 1e3);
+  for (const DriveRecord& d : drives)
+    errors.push_back(static_cast<double>(d.driven - d.planned.deadline) / 1e3);
   return SummarizeMicros(std::move(errors));
 }
 

@@ -43,8 +43,10 @@ Status ParseVerifyTolerances(const YamlNode& node, VerifyTolerances* out) {
   CAMRIG_RETURN_IF_ERROR(
       node.CheckKnownKeys({"max_edge_spread_us", "max_sensor_spread_us", "max_edge_to_frame_ms"}));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("max_edge_spread_us", 0.0, 1e9, &out->max_edge_spread_us, false));
-  CAMRIG_RETURN_IF_ERROR(node.GetInRange("max_sensor_spread_us", 0.0, 1e9, &out->max_sensor_spread_us, false));
-  CAMRIG_RETURN_IF_ERROR(node.GetInRange("max_edge_to_frame_ms", 0.0, 1e6, &out->max_edge_to_frame_ms, false));
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetInRange("max_sensor_spread_us", 0.0, 1e9, &out->max_sensor_spread_us, false));
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetInRange("max_edge_to_frame_ms", 0.0, 1e6, &out->max_edge_to_frame_ms, false));
   return OkStatus();
 }
 
@@ -54,7 +56,8 @@ Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
   RigConfig config;
   config.file = root.file();
   if (!root.IsMap()) return root.ErrorAt("", "expected a mapping (nodes, output, storage, ...)");
-  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys({"name", "nodes", "output", "storage", "trigger", "verify", "http"}));
+  CAMRIG_RETURN_IF_ERROR(
+      root.CheckKnownKeys({"name", "nodes", "output", "storage", "trigger", "verify", "http"}));
   CAMRIG_RETURN_IF_ERROR(root.GetOptional("name", &config.name));
 
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode nodes, root.Child("nodes"));
@@ -65,7 +68,8 @@ Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
   for (const YamlNode& element : elements) {
     RigNode node;
     CAMRIG_RETURN_IF_ERROR(ParseNode(element, &node));
-    if (!names.insert(node.name).second) return element.ErrorAt("name", "duplicate node name '" + node.name + "'");
+    if (!names.insert(node.name).second)
+      return element.ErrorAt("name", "duplicate node name '" + node.name + "'");
     if (!camera_ids.insert(node.camera_id).second) {
       return element.ErrorAt("camera_id", "duplicate camera_id '" + node.camera_id + "'");
     }

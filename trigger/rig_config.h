@@ -32,8 +32,8 @@ struct TriggerDefaults {
 struct VerifyTolerances {
   // Spread of the edge's CLOCK_REALTIME across nodes for one trigger: chrony offset + interrupt latency.
   double max_edge_spread_us = 2000.0;
-  // Spread of the selected frames' exposure starts (CLOCK_REALTIME) across nodes for one trigger. Free-running
-  // sensors are not phase-locked, so this is bounded by one frame duration.
+  // Spread of the selected frames' exposure starts (CLOCK_REALTIME) across nodes for one trigger.
+  // Free-running sensors are not phase-locked, so this is bounded by one frame duration.
   double max_sensor_spread_us = 110000.0;
   // |sensor - edge| for every frame.
   double max_edge_to_frame_ms = 150.0;
@@ -43,8 +43,8 @@ struct RigConfig {
   std::string file;  // where it was read from, for messages
   std::string name = "camrig";
   std::vector<RigNode> nodes;
-  LineConfig output;          // the master's trigger output line
-  std::string storage_path;   // the share as mounted on the control computer
+  LineConfig output;         // the master's trigger output line
+  std::string storage_path;  // the share as mounted on the control computer
   TriggerDefaults trigger;
   VerifyTolerances verify;
   int http_timeout_ms = 1500;

@@ -8,7 +8,9 @@ namespace {
 std::atomic<bool> g_stop{false};
 static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
 
-void OnStopSignal(int /*signo*/) { g_stop.store(true); }
+void OnStopSignal(int /*signo*/) {
+  g_stop.store(true);
+}
 
 }  // namespace
 
@@ -22,6 +24,8 @@ const std::atomic<bool>* InstallStopHandlers() {
   return &g_stop;
 }
 
-bool StopRequested() { return g_stop.load(); }
+bool StopRequested() {
+  return g_stop.load();
+}
 
 }  // namespace camrig

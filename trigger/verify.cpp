@@ -1,10 +1,9 @@
 #include "trigger/verify.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <sstream>
 
@@ -82,7 +81,8 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
     if (name.empty()) continue;
     if (name.front() == '.') {
       // A writer's temporary (.NAME.tmpPID): a frame that was being written when the node stopped.
-      if (name.find(".tmp") != std::string::npos) problem(camera + "/" + name + ": unfinished temporary file");
+      if (name.find(".tmp") != std::string::npos)
+        problem(camera + "/" + name + ": unfinished temporary file");
       continue;
     }
     if (!entry.is_regular_file()) continue;
@@ -147,8 +147,10 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
     }
     SidecarRecord record = std::move(parsed).value();
     record.sidecar_file = sidecar;
-    if (record.camera_id != camera) problem(name + ": camera_id '" + record.camera_id + "' but folder is " + camera);
-    if (record.session != session) problem(name + ": session '" + record.session + "' but folder is " + session);
+    if (record.camera_id != camera)
+      problem(name + ": camera_id '" + record.camera_id + "' but folder is " + camera);
+    if (record.session != session)
+      problem(name + ": session '" + record.session + "' but folder is " + session);
     if (record.edge_to_frame_ns != record.sensor_timestamp_ns - record.edge_timestamp_ns) {
       problem(name + ": edge_to_frame_ns is not sensor_timestamp_ns - edge_timestamp_ns");
     }
@@ -173,7 +175,8 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
           problem(image_name + ": is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
                   ", sidecar says " + std::to_string(record.width) + "x" + std::to_string(record.height));
         } else if (image.depth() != want_depth || image.channels() != 1) {
-          problem(image_name + ": is not " + std::to_string(record.bit_depth) + "-bit grey as the sidecar says");
+          problem(image_name + ": is not " + std::to_string(record.bit_depth) +
+                  "-bit grey as the sidecar says");
         }
       } else if (fs::file_size(image_path, ec) == 0 || ec) {
         problem(image_name + ": empty");
@@ -197,14 +200,16 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
       const std::string range = record.frame_index - 1 == expect
                                     ? std::to_string(expect)
                                     : std::to_string(expect) + ".." + std::to_string(record.frame_index - 1);
-      problem(camera + ": frame_index " + range + " missing (before " + camera + "/" + record.sidecar_file + ")");
+      problem(camera + ": frame_index " + range + " missing (before " + camera + "/" + record.sidecar_file +
+              ")");
     } else if (record.frame_index < expect) {
       problem(camera + "/" + record.sidecar_file + ": negative frame_index");
     }
     expect = record.frame_index + 1;
   }
   // The sidecars read may not be all the node saved: compare with what it says it saved.
-  const std::int64_t known_frames = std::max<std::int64_t>(expect, static_cast<std::int64_t>(folder.frames.size()));
+  const std::int64_t known_frames =
+      std::max<std::int64_t>(expect, static_cast<std::int64_t>(folder.frames.size()));
   if (manifest_frames >= 0 && manifest_frames != known_frames) {
     problem(camera + "/manifest.json: frames_saved " + std::to_string(manifest_frames) + " but " +
             std::to_string(known_frames) + " frames in the folder");
@@ -223,8 +228,10 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
   }
   folder.summary.triggers = static_cast<int>(triggers.size());
   folder.summary.edge_to_frame_us = SummarizeMicros(e2f);
-  for (const std::string& mode : modes) folder.summary.mode += (folder.summary.mode.empty() ? "" : ",") + mode;
-  if (!folder.summary.manifest && !folder.frames.empty()) folder.summary.counters = folder.frames.back().counters;
+  for (const std::string& mode : modes)
+    folder.summary.mode += (folder.summary.mode.empty() ? "" : ",") + mode;
+  if (!folder.summary.manifest && !folder.frames.empty())
+    folder.summary.counters = folder.frames.back().counters;
 
   // Counters: anything lost on the way is a failure; bounce lockouts and sensor drops are notes.
   const auto& counters = folder.summary.counters;
@@ -239,22 +246,24 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
     problem(where + ": " + std::to_string(failed) + " triggers failed (no frame in time)");
   }
   if (counters.count("triggers") != 0 && CounterOr(counters, "triggers") != folder.summary.triggers) {
-    problem(where + ": " + std::to_string(CounterOr(counters, "triggers")) + " triggers counted but frames for " +
-            std::to_string(folder.summary.triggers) + " in the folder");
+    problem(where + ": " + std::to_string(CounterOr(counters, "triggers")) +
+            " triggers counted but frames for " + std::to_string(folder.summary.triggers) + " in the folder");
   }
   if (counters.count("saved") != 0 && CounterOr(counters, "saved") != known_frames) {
     problem(where + ": " + std::to_string(CounterOr(counters, "saved")) + " frames saved but " +
             std::to_string(known_frames) + " in the folder");
   }
   if (const auto spooled = CounterOr(counters, "spooled"); spooled > spooled_seen) {
-    problem(where + ": " + std::to_string(spooled) + " frames spooled but only " + std::to_string(spooled_seen) +
-            " arrived from the spool");
+    problem(where + ": " + std::to_string(spooled) + " frames spooled but only " +
+            std::to_string(spooled_seen) + " arrived from the spool");
   }
   if (const auto locked = CounterOr(counters, "locked_out"); locked > 0) {
-    report->notes.push_back(camera + ": " + std::to_string(locked) + " edges ignored within the lockout (bounce)");
+    report->notes.push_back(camera + ": " + std::to_string(locked) +
+                            " edges ignored within the lockout (bounce)");
   }
   if (const auto drops = CounterOr(counters, "sensor_drops"); drops > 0) {
-    report->notes.push_back(camera + ": the sensor skipped " + std::to_string(drops) + " frames while free-running");
+    report->notes.push_back(camera + ": the sensor skipped " + std::to_string(drops) +
+                            " frames while free-running");
   }
   if (folder.summary.manifest && !folder.summary.stopped) {
     report->notes.push_back(camera + "/manifest.json: session not stopped (node still capturing into it?)");
@@ -275,7 +284,8 @@ Expected<SidecarRecord> ParseSidecar(const std::string& text, const std::string&
   SidecarRecord r;
   std::int64_t version = 0;
   CAMRIG_RETURN_IF_ERROR(RequireInt(doc, "camrig_sidecar", name, &version));
-  if (version != 1) return Error(Errc::kParse, name + ": camrig_sidecar version " + std::to_string(version) + " unknown");
+  if (version != 1)
+    return Error(Errc::kParse, name + ": camrig_sidecar version " + std::to_string(version) + " unknown");
   CAMRIG_RETURN_IF_ERROR(RequireString(doc, "camera_id", name, &r.camera_id));
   CAMRIG_RETURN_IF_ERROR(RequireString(doc, "session", name, &r.session));
   CAMRIG_RETURN_IF_ERROR(RequireString(doc, "mode", name, &r.mode));
@@ -371,8 +381,9 @@ Expected<VerifyReport> VerifySession(const std::string& session_dir, const Verif
         report.problems.push_back(folder.summary.camera_id + ": no frame for trigger " + std::to_string(t) +
                                   " (other cameras have it)");
       } else if (n != most) {
-        report.problems.push_back(folder.summary.camera_id + ": " + std::to_string(n) + " frames for trigger " +
-                                  std::to_string(t) + ", other cameras have " + std::to_string(most));
+        report.problems.push_back(folder.summary.camera_id + ": " + std::to_string(n) +
+                                  " frames for trigger " + std::to_string(t) + ", other cameras have " +
+                                  std::to_string(most));
       }
     }
   }
@@ -391,7 +402,15 @@ Expected<VerifyReport> VerifySession(const std::string& session_dir, const Verif
     for (const SidecarRecord& r : folder.frames) {
       Stamps& s = stamps[{r.trigger_index, r.burst_index}];
       if (s.cameras == 0) {
-        s = {r.edge_realtime_ns, r.edge_realtime_ns, r.sensor_realtime_ns, r.sensor_realtime_ns, cam, cam, cam, cam, 0};
+        s = {r.edge_realtime_ns,
+             r.edge_realtime_ns,
+             r.sensor_realtime_ns,
+             r.sensor_realtime_ns,
+             cam,
+             cam,
+             cam,
+             cam,
+             0};
       }
       ++s.cameras;
       if (r.edge_realtime_ns < s.edge_min) s.edge_min = r.edge_realtime_ns, s.edge_min_cam = cam;
@@ -417,8 +436,8 @@ Expected<VerifyReport> VerifySession(const std::string& session_dir, const Verif
     const std::string what = "trigger " + std::to_string(key.first) +
                              (key.second > 0 ? " frame " + std::to_string(key.second) : std::string());
     if (edge_us > options.tolerances.max_edge_spread_us) {
-      report.problems.push_back(what + ": edge times differ by " + Micros(edge_us) + " us (" + s.edge_min_cam +
-                                " .. " + s.edge_max_cam + "), limit " +
+      report.problems.push_back(what + ": edge times differ by " + Micros(edge_us) + " us (" +
+                                s.edge_min_cam + " .. " + s.edge_max_cam + "), limit " +
                                 Micros(options.tolerances.max_edge_spread_us) + " us");
     }
     if (sensor_us > options.tolerances.max_sensor_spread_us) {
@@ -457,9 +476,10 @@ std::string FormatVerifyReport(const VerifyReport& report) {
   for (const CameraSummary& c : report.cameras) {
     auto counter = [&](const char* key) { return static_cast<long long>(CounterOr(c.counters, key)); };
     std::snprintf(line, sizeof line, "  %-12s %-6s %6d %8d %6lld %7lld %6lld %7lld  %.2f / %.2f / %.2f\n",
-                  c.camera_id.c_str(), c.mode.c_str(), c.frames, c.triggers, counter("saved"), counter("dropped"),
-                  counter("missed_edges"), counter("spooled"), c.edge_to_frame_us.min_us / 1e3,
-                  c.edge_to_frame_us.median_us / 1e3, c.edge_to_frame_us.max_us / 1e3);
+                  c.camera_id.c_str(), c.mode.c_str(), c.frames, c.triggers, counter("saved"),
+                  counter("dropped"), counter("missed_edges"), counter("spooled"),
+                  c.edge_to_frame_us.min_us / 1e3, c.edge_to_frame_us.median_us / 1e3,
+                  c.edge_to_frame_us.max_us / 1e3);
     out << line;
   }
   auto summary = [&](const char* what, const TimingSummary& s, double scale, const char* unit) {
@@ -475,7 +495,8 @@ std::string FormatVerifyReport(const VerifyReport& report) {
   if (report.ok()) {
     out << "OK: complete and in sync\n";
   } else {
-    out << "FAILED: " << report.problems.size() << " problem" << (report.problems.size() == 1 ? "" : "s") << "\n";
+    out << "FAILED: " << report.problems.size() << " problem" << (report.problems.size() == 1 ? "" : "s")
+        << "\n";
     for (const std::string& p : report.problems) out << "  - " << p << "\n";
   }
   return out.str();
@@ -483,7 +504,10 @@ std::string FormatVerifyReport(const VerifyReport& report) {
 
 namespace {
 json TimingToJson(const TimingSummary& s) {
-  return {{"samples", s.samples}, {"min_us", s.min_us}, {"median_us", s.median_us}, {"max_us", s.max_us},
+  return {{"samples", s.samples},
+          {"min_us", s.min_us},
+          {"median_us", s.median_us},
+          {"max_us", s.max_us},
           {"p99_us", s.p99_us}};
 }
 }  // namespace

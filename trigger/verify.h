@@ -6,10 +6,9 @@
 // stamps (the clock chrony keeps common to all nodes) and each frame's edge-to-frame delay.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -23,7 +22,7 @@ struct VerifyOptions {
   VerifyTolerances tolerances;
   std::vector<std::string> expected_cameras;  // from the rig config; empty = whatever folders exist
   int expected_triggers = -1;                 // e.g. the demo knows it fired 10; -1 = not checked
-  bool decode_images = true;                  // false: only check that the image files exist and are non-empty
+  bool decode_images = true;  // false: only check that the image files exist and are non-empty
   // Node spool roots visible from here (the demo's): files left under SPOOL/SESSION/ are reported.
   std::vector<std::string> spool_dirs;
 };

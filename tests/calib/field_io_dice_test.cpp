@@ -32,7 +32,8 @@ class FieldIoDice : public ::testing::Test {
 
 constexpr const char* kPreamble =
     "***\n"
-    "*** Digital Image Correlation Engine (DICe), Copyright 2015 National Technology & Engineering Solutions\n"
+    "*** Digital Image Correlation Engine (DICe), Copyright 2015 National Technology & Engineering "
+    "Solutions\n"
     "***\n"
     "*** Reference image: ref.tif \n"
     "*** Deformed image: def.tif \n"
@@ -46,9 +47,11 @@ TEST_F(FieldIoDice, ReadsColumnsByNameAndDropsFailedSubsets) {
       std::string(kPreamble) +
           "SUBSET_ID,COORDINATE_X,COORDINATE_Y,DISPLACEMENT_X,DISPLACEMENT_Y,SIGMA,GAMMA,BETA,STATUS_FLAG,"
           "UNCERTAINTY\n"
-          "0,3.1400E+02,2.9600E+02,3.6102E-01,-1.0651E+00,5.0257E-03,2.1700E-02,0.0000E+00,4.0000E+00,7.6666E-03\n"
+          "0,3.1400E+02,2.9600E+02,3.6102E-01,-1.0651E+00,5.0257E-03,2.1700E-02,0.0000E+00,4.0000E+00,7."
+          "6666E-03\n"
           "1,3.3400E+02,2.9600E+02,0.0000E+00,0.0000E+00,-1.0000E+00,-1.0000E+00,-1.0000E+00,8.0000E+00,0.0\n"
-          "2,3.5400E+02,2.9600E+02,4.0000E-01,-1.0000E+00,6.0000E-03,2.0000E-02,0.0000E+00,0.0000E+00,7.0E-03\n");
+          "2,3.5400E+02,2.9600E+02,4.0000E-01,-1.0000E+00,6.0000E-03,2.0000E-02,0.0000E+00,0.0000E+00,7.0E-"
+          "03\n");
   const auto field = ReadDiceSolution(path);
   ASSERT_TRUE(field.ok()) << field.error().message();
   ASSERT_EQ(field->points.size(), 2u);
@@ -75,11 +78,12 @@ TEST_F(FieldIoDice, ReadsColumnsByNameAndDropsFailedSubsets) {
 }
 
 TEST_F(FieldIoDice, WhitespaceDelimitedAndStatusFlagOnly) {
-  const std::string path = Write("DICe_solution_1.txt", std::string(kPreamble) +
-                                                            "SUBSET_ID COORDINATE_X COORDINATE_Y STATUS_FLAG\n"
-                                                            "0 10 20 0\n"
-                                                            "1 30 20 11\n"
-                                                            "2 50 20 4\n");
+  const std::string path =
+      Write("DICe_solution_1.txt", std::string(kPreamble) +
+                                       "SUBSET_ID COORDINATE_X COORDINATE_Y STATUS_FLAG\n"
+                                       "0 10 20 0\n"
+                                       "1 30 20 11\n"
+                                       "2 50 20 4\n");
   const auto field = ReadDiceSolution(path);
   ASSERT_TRUE(field.ok()) << field.error().message();
   EXPECT_FALSE(field->has_displacement);
@@ -92,8 +96,8 @@ TEST_F(FieldIoDice, BadFilesAreClearErrors) {
   auto not_dice = ReadDiceSolution(Write("a.txt", "u_px,v_px\n1,2\n"));
   ASSERT_FALSE(not_dice.ok());
   EXPECT_NE(not_dice.error().message().find("COORDINATE_X"), std::string::npos) << not_dice.error().message();
-  auto bad = ReadDiceSolution(Write("b.txt", std::string(kPreamble) +
-                                                 "SUBSET_ID,COORDINATE_X,COORDINATE_Y,SIGMA\n0,1,2,0.1\n1,x,2,0.1\n"));
+  auto bad = ReadDiceSolution(Write(
+      "b.txt", std::string(kPreamble) + "SUBSET_ID,COORDINATE_X,COORDINATE_Y,SIGMA\n0,1,2,0.1\n1,x,2,0.1\n"));
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().message().find(":11:"), std::string::npos) << bad.error().message();
   EXPECT_NE(bad.error().message().find("COORDINATE_X"), std::string::npos) << bad.error().message();

@@ -56,12 +56,14 @@ PixelField SampleCamera(const CameraIntrinsics& camera, const Rigid3d& cam_from_
   return field;
 }
 
-std::vector<WorldSample> ToWorld(const PixelField& field, const CameraIntrinsics& camera, const Rigid3d& pose) {
+std::vector<WorldSample> ToWorld(const PixelField& field, const CameraIntrinsics& camera,
+                                 const Rigid3d& pose) {
   const TransformResult result = TransformField(field, PixelToPlaneMapper::Ray(camera, pose));
   std::vector<WorldSample> samples;
   for (std::size_t i = 0; i < result.mapped.size(); ++i) {
     EXPECT_TRUE(result.mapped[i].has_value());
-    samples.push_back({field.points[i].source_line, result.mapped[i]->position_mm, *result.mapped[i]->displacement_mm});
+    samples.push_back(
+        {field.points[i].source_line, result.mapped[i]->position_mm, *result.mapped[i]->displacement_mm});
   }
   return samples;
 }
@@ -74,12 +76,14 @@ TEST(MergeCameras, TruePosesAgreeWrongPoseDisagrees) {
   const PixelField left_field = SampleCamera(camera, left);
   const PixelField right_field = SampleCamera(camera, right);
 
-  const auto good = MergeFields({ToWorld(left_field, camera, left), ToWorld(right_field, camera, right)}, 4.0);
+  const auto good =
+      MergeFields({ToWorld(left_field, camera, left), ToWorld(right_field, camera, right)}, 4.0);
   ASSERT_TRUE(good.ok()) << good.error().message();
   // A wrong pose: the right camera believed 3 % closer and rotated 1 degree about its axis.
   Rigid3d wrong = right;
   wrong.translation.z() *= 0.97;
-  wrong.rotation = Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix() * wrong.rotation;
+  wrong.rotation =
+      Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix() * wrong.rotation;
   const auto bad = MergeFields({ToWorld(left_field, camera, left), ToWorld(right_field, camera, wrong)}, 4.0);
   ASSERT_TRUE(bad.ok()) << bad.error().message();
 

@@ -1,10 +1,11 @@
+#include "calib/pose_yaml.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 
-#include "calib/pose_yaml.h"
 #include "common/atomic_file.h"
 
 namespace camrig::calib {

@@ -5,7 +5,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
+#include "board/charuco_board.h"
+#include "calib/pose.h"
 #include "calib/refraction.h"
 #include "calib/transform.h"
 #include "geometry/camera_model.h"
@@ -38,7 +41,8 @@ Eigen::Vector3d FermatRefractionPoint(const Eigen::Vector3d& camera_centre, cons
   const double n = window.refractive_index;
   if (d < 1e-15) return {world.x(), world.y(), t};
   auto derivative = [&](double s) {
-    return -d * d * (1 - s) / std::sqrt((1 - s) * (1 - s) * d * d + h * h) + n * d * d * s / std::sqrt(s * s * d * d + t * t);
+    return -d * d * (1 - s) / std::sqrt((1 - s) * (1 - s) * d * d + h * h) +
+           n * d * d * s / std::sqrt(s * s * d * d + t * t);
   };
   double lo = 0, hi = 1;
   for (int i = 0; i < 200; ++i) {
@@ -50,8 +54,9 @@ Eigen::Vector3d FermatRefractionPoint(const Eigen::Vector3d& camera_centre, cons
   return {q.x(), q.y(), t};
 }
 
-std::optional<Eigen::Vector2d> PixelThroughWindow(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
-                                                  const FlatWindow& window, const Eigen::Vector3d& world) {
+std::optional<Eigen::Vector2d> PixelThroughWindow(const CameraIntrinsics& camera,
+                                                  const Rigid3d& cam_from_world, const FlatWindow& window,
+                                                  const Eigen::Vector3d& world) {
   const Eigen::Vector3d q = FermatRefractionPoint(cam_from_world.SourceOrigin(), world, window);
   return ProjectToPixel(camera, cam_from_world * q);
 }
@@ -60,7 +65,7 @@ TEST(TransformRefraction, ObjectPixelObjectRoundTripThroughWindowBelow1e6mm) {
   const CameraIntrinsics camera = PiCamera();
   const FlatWindow windows[] = {{10.0, 1.49}, {25.0, 1.52}, {100.0, 1.49}};
   const Rigid3d poses[] = {LookAtPlane({150, 100, 400}, {150, 100, 0}),
-                           LookAtPlane({80, 40, 380}, {150, 110, 0}),  // ~15 degrees of tilt
+                           LookAtPlane({80, 40, 380}, {150, 110, 0}),     // ~15 degrees of tilt
                            LookAtPlane({-50, 100, 300}, {150, 100, 0})};  // ~34 degrees
   double worst = 0;
   int points = 0;
@@ -71,7 +76,8 @@ TEST(TransformRefraction, ObjectPixelObjectRoundTripThroughWindowBelow1e6mm) {
           const Eigen::Vector3d world(x, y, 0);
           const auto pixel = PixelThroughWindow(camera, cam_from_world, window, world);
           ASSERT_TRUE(pixel.has_value());
-          if (pixel->x() < 0 || pixel->y() < 0 || pixel->x() > camera.width - 1 || pixel->y() > camera.height - 1) {
+          if (pixel->x() < 0 || pixel->y() < 0 || pixel->x() > camera.width - 1 ||
+              pixel->y() > camera.height - 1) {
             continue;
           }
           const auto back = PixelToWorldPlaneThroughWindow(camera, cam_from_world, window, *pixel);
@@ -136,6 +142,57 @@ TEST(TransformRefraction, RejectsBadWindows) {
   EXPECT_FALSE(ValidateWindow({10.0, 0.9}).ok());
   EXPECT_FALSE(ValidateWindow({std::nan(""), 1.5}).ok());
   EXPECT_TRUE(ValidateWindow({0.0, 1.0}).ok());
+}
+
+// The pose photographed through the window: corners projected through the slab
+// by Fermat's principle; the window-aware pose must recover the truth, and
+// points mapped through it land where they are.
+TEST(TransformRefraction, PoseThroughWindowRecoversTruth) {
+  const CameraIntrinsics camera = PiCamera();
+  CharucoBoardSpec spec;
+  spec.squares_x = 14;
+  spec.squares_y = 9;
+  spec.square_mm = 15;
+  spec.marker_mm = 11;
+  auto board = CharucoBoard::Create(spec);
+  ASSERT_TRUE(board.ok()) << board.error().message();
+  const FlatWindow window{20.0, 1.49};
+  const Rigid3d truth = LookAtPlane({40, 30, 360}, {105, 67.5, 0});
+  std::vector<int> ids;
+  std::vector<Eigen::Vector2d> pixels;
+  for (int id = 0; id < board->num_corners(); ++id) {
+    const auto pixel =
+        PixelThroughWindow(camera, truth, window, board->CornersWorld()[static_cast<std::size_t>(id)]);
+    ASSERT_TRUE(pixel.has_value());
+    ids.push_back(id);
+    pixels.push_back(*pixel);
+  }
+  PoseOptions with_window;
+  with_window.window = window;
+  auto pose = EstimateWindowPose(*board, camera, ids, pixels, with_window);
+  ASSERT_TRUE(pose.ok()) << pose.error().message();
+  auto pinhole = EstimateWindowPose(*board, camera, ids, pixels, {});
+  ASSERT_TRUE(pinhole.ok()) << pinhole.error().message();
+  const double centre_error = (pose->cam_from_world.SourceOrigin() - truth.SourceOrigin()).norm();
+  double worst = 0;
+  for (double x = 5; x < board->width_mm(); x += 10) {
+    for (double y = 5; y < board->height_mm(); y += 10) {
+      const auto pixel = PixelThroughWindow(camera, truth, window, {x, y, 0});
+      const auto mapped = PixelToPlaneMapper::Ray(camera, pose->cam_from_world, pose->window).Map(*pixel);
+      ASSERT_TRUE(mapped.has_value());
+      worst = std::max(worst, (*mapped - Eigen::Vector2d(x, y)).norm());
+    }
+  }
+  std::printf(
+      "pose through a 20 mm window: fit RMS %.2g px, camera centre error %.2g "
+      "mm, worst mapped point "
+      "%.2g mm; a pinhole pose ignoring the window fits with RMS %.3f px, "
+      "centre off by %.2f mm\n",
+      pose->rms_px, centre_error, worst, pinhole->rms_px,
+      (pinhole->cam_from_world.SourceOrigin() - truth.SourceOrigin()).norm());
+  EXPECT_LT(centre_error, 1e-6);
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_GT((pinhole->cam_from_world.SourceOrigin() - truth.SourceOrigin()).norm(), 1.0);
 }
 
 }  // namespace

@@ -82,7 +82,9 @@ TEST(TransformSimilarity, ErrorGrowsWithTiltWhileRayStaysExact) {
     EXPECT_GT(e.similarity_max_mm, previous) << "tilt " << tilt;
     previous = e.similarity_max_mm;
     if (tilt == 0) {
-      EXPECT_LT(e.similarity_max_mm, 1e-6);  // square-on, perspective is a similarity
+      // Square-on, perspective is a similarity up to the pixel aspect: fx and fy differ by 0.05 %, which a
+      // single scale cannot follow (0.05 % of the ~90 mm field radius is ~0.02-0.05 mm).
+      EXPECT_LT(e.similarity_max_mm, 0.05);
     }
     if (tilt == 20) {
       EXPECT_GT(e.similarity_max_mm, 1.0);  // millimetres of error over a 160 mm field
@@ -96,7 +98,8 @@ TEST(TransformSimilarity, ErrorGrowsWithTiltWhileRayStaysExact) {
 }
 
 TEST(TransformSimilarity, FitRejectsDegenerateInput) {
-  const CameraIntrinsics camera = PiCamera();
+  CameraIntrinsics camera = PiCamera();
+  camera.distortion = {0, 0, 0, 0, 0};  // so that collinear pixels stay collinear once undistorted
   EXPECT_FALSE(FitSimilarity(camera, {{1, 1}, {2, 2}}, {{0, 0}, {1, 1}}).ok());
   EXPECT_FALSE(FitSimilarity(camera, {{100, 100}, {200, 200}, {300, 300}}, {{0, 0}, {1, 1}, {2, 2}}).ok());
   EXPECT_FALSE(FitSimilarity(camera, {{100, 100}, {200, 200}, {300, 100}}, {{0, 0}, {1, 1}}).ok());

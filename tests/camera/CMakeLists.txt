@@ -1,11 +1,14 @@
-# --- hardware backends (libcamera, V4L2): tests of their error paths run everywhere; streaming tests
-# skip with the reason where no camera / vivid device exists.
+# Synthetic backend and the camera factory (camera/camera.cpp, camera/synthetic_camera.cpp).
 if(TARGET camrig_camera)
-  if(TARGET PkgConfig::LIBCAMERA AND EXISTS ${PROJECT_SOURCE_DIR}/camera/libcamera_camera.cpp)
-    camrig_add_test(libcamera_camera_test SOURCES libcamera_camera_test.cpp DEPS camrig_camera LABELS hardware)
-  endif()
-  if(EXISTS ${PROJECT_SOURCE_DIR}/camera/v4l2_camera.cpp)
-    camrig_add_test(v4l2_camera_test SOURCES v4l2_camera_test.cpp DEPS camrig_camera LABELS hardware)
-  endif()
+  camrig_add_test(synthetic_camera_test SOURCES synthetic_camera_test.cpp DEPS camrig_camera)
 endif()
-# --- end of hardware backends ---
+
+# --- hardware backend tests (libcamera / V4L2) below ---
+# Error paths run everywhere; the streaming tests skip with the reason where there is no camera
+# (/dev/media*) or no vivid device.
+if(TARGET camrig_camera AND TARGET PkgConfig::LIBCAMERA AND EXISTS ${PROJECT_SOURCE_DIR}/camera/libcamera_camera.cpp)
+  camrig_add_test(libcamera_camera_test SOURCES libcamera_camera_test.cpp DEPS camrig_camera LABELS hardware)
+endif()
+if(TARGET camrig_camera AND EXISTS ${PROJECT_SOURCE_DIR}/camera/v4l2_camera.cpp)
+  camrig_add_test(v4l2_camera_test SOURCES v4l2_camera_test.cpp DEPS camrig_camera LABELS hardware)
+endif()

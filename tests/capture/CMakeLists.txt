@@ -1,3 +1,13 @@
 camrig_add_test(capture_core_test
   SOURCES name_template_test.cpp frame_selector_test.cpp frame_writer_test.cpp frame_sink_test.cpp
   DEPS camrig_capture_core)
+
+# The config and the real daemon need the gpio/ and camera/ backends.
+if(TARGET camrig_capture AND TARGET camrig-node)
+  camrig_add_test(capture_config_test SOURCES node_config_test.cpp DEPS camrig_capture)
+  camrig_add_test(capture_node_integration_test
+    SOURCES node_integration_test.cpp
+    DEPS camrig_capture PkgConfig::HTTPLIB
+    TIMEOUT 240 LABELS integration)
+  add_dependencies(capture_node_integration_test camrig-node)
+endif()

@@ -1,8 +1,12 @@
 // Measures the fake bus: how long Drive() takes with N subscribers, and how long after the master's
 // timestamp each subscriber process has the edge in hand (poll wake-up + ReadEvents).
 //
-//   gpio_fake_bus_latency [subscribers=12] [edges=500] [interval_us=2000]
+//   gpio_fake_bus_latency [subscribers=12] [edges=500] [interval_us=2000] [fifo]
+//
+// `fifo` runs the master under SCHED_FIFO (as `camrig trigger --realtime` does), so that waking the
+// subscribers does not preempt it in the middle of the fan-out.
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -32,7 +36,7 @@ void PrintStats(const char* what, std::vector<Nanos> v) {
               at(0.9), at(0.99), static_cast<double>(v.back()) / 1e3);
 }
 
-int Run(int subscribers, int edges, int interval_us) {
+int Run(int subscribers, int edges, int interval_us, bool fifo) {
   const std::string bus = "/tmp/crg-lat-" + std::to_string(::getpid());
   if (const Status s = CreateFakeBus(bus); !s.ok()) {
     std::fprintf(stderr, "%s\n", s.error().message().c_str());
@@ -75,6 +79,12 @@ int Run(int subscribers, int edges, int interval_us) {
     ::usleep(1000);
   }
 
+  bool got_fifo = false;
+  if (fifo) {
+    sched_param param{};
+    param.sched_priority = 50;
+    got_fifo = ::sched_setscheduler(0, SCHED_FIFO, &param) == 0;
+  }
   auto master = OpenOutputLine(config);
   if (!master.ok()) {
     std::fprintf(stderr, "%s\n", master.error().message().c_str());
@@ -110,8 +120,9 @@ int Run(int subscribers, int edges, int interval_us) {
   master->reset();
   (void)RemoveFakeBus(bus);
 
-  std::printf("fake bus: %d subscriber processes, %d edges every %d us, %ld CPUs\n", subscribers, edges,
-              interval_us, ::sysconf(_SC_NPROCESSORS_ONLN));
+  std::printf("fake bus: %d subscriber processes, %d edges every %d us, %ld CPUs, master %s\n", subscribers,
+              edges, interval_us, ::sysconf(_SC_NPROCESSORS_ONLN),
+              got_fifo ? "SCHED_FIFO" : (fifo ? "SCHED_OTHER (SCHED_FIFO refused)" : "SCHED_OTHER"));
   PrintStats("Drive() (stamp + fan-out)", drive_cost);
   PrintStats("stamp -> subscriber has it", receive);
   std::printf("subscribers that missed edges: %zu\n", short_children);
@@ -125,9 +136,10 @@ int main(int argc, char** argv) {
   const int subscribers = argc > 1 ? std::atoi(argv[1]) : 12;
   const int edges = argc > 2 ? std::atoi(argv[2]) : 500;
   const int interval_us = argc > 3 ? std::atoi(argv[3]) : 2000;
-  if (subscribers < 1 || edges < 1 || interval_us < 1) {
-    std::fprintf(stderr, "usage: %s [subscribers>=1] [edges>=1] [interval_us>=1]\n", argv[0]);
+  const bool fifo = argc > 4 && std::string(argv[4]) == "fifo";
+  if (subscribers < 1 || edges < 1 || interval_us < 1 || (argc > 4 && !fifo) || argc > 5) {
+    std::fprintf(stderr, "usage: %s [subscribers>=1] [edges>=1] [interval_us>=1] [fifo]\n", argv[0]);
     return 2;
   }
-  return camrig::Run(subscribers, edges, interval_us);
+  return camrig::Run(subscribers, edges, interval_us, fifo);
 }

@@ -401,6 +401,38 @@ TEST_F(FakeBusTest, LockoutCountsABouncingRelay) {
   EXPECT_EQ(filter.missed(), 0u);
 }
 
+TEST_F(FakeBusTest, ANodeRunningAsAnotherUserSubscribes) {
+  if (::geteuid() != 0) GTEST_SKIP() << "needs root to run a child as another user";
+  constexpr uid_t kNobody = 65534;
+  int up[2];
+  ASSERT_EQ(::pipe(up), 0);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::close(up[0]);
+    if (::setgid(kNobody) != 0 || ::setuid(kNobody) != 0) _exit(7);
+    auto source = OpenEdgeSource(Config(EdgeSelect::kRising));  // first on the line: creates its files
+    if (!source.ok()) _exit(3);
+    ReceiveAndReport(**source, up[1], 1);
+    source->reset();
+    _exit(0);
+  }
+  ::close(up[1]);
+  Child child;
+  child.pid = pid;
+  child.from_child.reset(up[0]);
+  children_.push_back(std::move(child));
+  WaitForSubscribers(1);
+  auto master = OpenOutputLine(Config());
+  ASSERT_TRUE(master.ok()) << master.error().message();
+  const auto t = (*master)->Drive(true);
+  ASSERT_TRUE(t.ok());
+  const std::vector<EdgeEvent> got = CollectReport(children_[0].from_child.get());
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].timestamp, *t);
+  EXPECT_EQ(ExitCode(pid), 0);
+  children_.clear();
+}
+
 TEST_F(FakeBusTest, DeadSubscribersSocketIsRemoved) {
   for (int i = 0; i < 2; ++i) {
     Spawn(Config(), [](EdgeSource&, int up, int) {

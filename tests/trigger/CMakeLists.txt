@@ -2,5 +2,16 @@ if(NOT TARGET camrig_trigger)
   return()
 endif()
 camrig_add_test(trigger_test
-  SOURCES rig_config_test.cpp pulse_train_test.cpp verify_test.cpp
-  DEPS camrig_trigger opencv_core opencv_imgcodecs)
+  SOURCES rig_config_test.cpp pulse_train_test.cpp verify_test.cpp node_client_test.cpp
+  DEPS camrig_trigger opencv_core opencv_imgcodecs PkgConfig::HTTPLIB)
+
+# End to end through the camrig and camrig-node binaries (skips itself when camrig-node is not built).
+camrig_add_test(trigger_demo_test
+  SOURCES demo_test.cpp
+  DEPS camrig_trigger opencv_core opencv_imgcodecs
+  TIMEOUT 600
+  LABELS integration)
+add_dependencies(trigger_demo_test camrig)
+if(TARGET camrig-node)
+  add_dependencies(trigger_demo_test camrig-node)
+endif()

@@ -88,11 +88,13 @@ INSTANTIATE_TEST_SUITE_P(
                              "  - just-a-name\n", "nodes[0]"}));
 
 TEST(RigConfig, MissingSectionsAreNamed) {
-  Expected<RigConfig> rig = ParseRigConfig("nodes: []\noutput: {backend: fake}\nstorage: {path: /x}\n", "r.yaml");
+  Expected<RigConfig> rig =
+      ParseRigConfig("nodes: []\noutput: {backend: fake}\nstorage: {path: /x}\n", "r.yaml");
   ASSERT_FALSE(rig.ok());
   EXPECT_THAT(rig.error().message(), HasSubstr("nodes"));
 
-  rig = ParseRigConfig("nodes:\n  - {name: a, camera_id: c, control: \"http://h:1\"}\nstorage: {path: /x}\n", "r.yaml");
+  rig = ParseRigConfig("nodes:\n  - {name: a, camera_id: c, control: \"http://h:1\"}\nstorage: {path: /x}\n",
+                       "r.yaml");
   ASSERT_FALSE(rig.ok());
   EXPECT_THAT(rig.error().message(), HasSubstr("output"));
 }

@@ -15,8 +15,8 @@ namespace camrig {
 namespace {
 
 namespace fs = std::filesystem;
-using ::testing::HasSubstr;
 using nlohmann::json;
+using ::testing::HasSubstr;
 
 constexpr int kWidth = 64;
 constexpr int kHeight = 48;
@@ -84,15 +84,20 @@ class SessionBuilder {
   }
 
   void WriteManifest(const std::string& camera, int triggers, int saved) {
-    json manifest = {{"camrig_manifest", 1}, {"camera_id", camera},     {"host", "node"},
-                     {"session", session_},  {"stopped", true},         {"config", json::object()},
-                     {"counters", Counters(triggers, saved)},           {"frames_saved", saved}};
+    json manifest = {{"camrig_manifest", 1},
+                     {"camera_id", camera},
+                     {"host", "node"},
+                     {"session", session_},
+                     {"stopped", true},
+                     {"config", json::object()},
+                     {"counters", Counters(triggers, saved)},
+                     {"frames_saved", saved}};
     WriteText(CameraDir(camera) / "manifest.json", manifest.dump(2));
   }
 
   static json Counters(int triggers, int saved) {
-    return {{"triggers", triggers}, {"saved", saved},         {"spooled", 0},     {"dropped", 0},
-            {"locked_out", 0},      {"missed_edges", 0},      {"sensor_drops", 0}};
+    return {{"triggers", triggers}, {"saved", saved},    {"spooled", 0},     {"dropped", 0},
+            {"locked_out", 0},      {"missed_edges", 0}, {"sensor_drops", 0}};
   }
 
  private:
@@ -103,9 +108,8 @@ class SessionBuilder {
 class VerifyTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() /
-            ("camrig-verify-" + std::to_string(getpid()) + "-" +
-             ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    root_ = fs::temp_directory_path() / ("camrig-verify-" + std::to_string(getpid()) + "-" +
+                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(root_);
     builder_ = std::make_unique<SessionBuilder>(root_, "slope-01");
     for (int c = 0; c < 4; ++c) builder_->AddCamera("cam" + std::to_string(c), c, 5);

@@ -1,0 +1,124 @@
+#include "calib/camera_yaml.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+
+#include "common/atomic_file.h"
+#include "common/yaml_reader.h"
+
+namespace camrig::calib {
+namespace {
+
+Status ReadMatrix(const YamlNode& root, const std::string& key, int rows, int cols, std::vector<double>* data) {
+  CAMRIG_ASSIGN_OR_RETURN(const YamlNode node, root.Child(key));
+  if (!node.IsMap()) return root.ErrorAt(key, "expected {rows, cols, data}");
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"rows", "cols", "data"}));
+  int r = 0, c = 0;
+  CAMRIG_RETURN_IF_ERROR(node.Get("rows", &r));
+  CAMRIG_RETURN_IF_ERROR(node.Get("cols", &c));
+  if (r != rows || c != cols) {
+    return node.ErrorAt("", "expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix, got " +
+                                std::to_string(r) + "x" + std::to_string(c));
+  }
+  CAMRIG_RETURN_IF_ERROR(node.Get("data", data));
+  if (static_cast<int>(data->size()) != rows * cols) {
+    return node.ErrorAt("data", "expected " + std::to_string(rows * cols) + " numbers, got " +
+                                    std::to_string(data->size()));
+  }
+  for (double v : *data) {
+    if (!std::isfinite(v)) return node.ErrorAt("data", "values must be finite");
+  }
+  return OkStatus();
+}
+
+void EmitMatrix(YAML::Emitter& out, const char* key, int rows, int cols, const std::vector<double>& data) {
+  out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "rows" << YAML::Value << rows;
+  out << YAML::Key << "cols" << YAML::Value << cols;
+  out << YAML::Key << "data" << YAML::Value << YAML::Flow << data;
+  out << YAML::EndMap;
+}
+
+}  // namespace
+
+const std::array<const char*, 9>& IntrinsicParameterNames() {
+  static const std::array<const char*, 9> names{"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
+  return names;
+}
+
+Expected<CameraCalibration> ReadCameraYaml(const std::string& path) {
+  CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlFile(path));
+  if (!root.IsMap()) return root.ErrorAt("", "expected a camera_info mapping");
+  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys({"image_width", "image_height", "camera_name", "camera_matrix",
+                                              "distortion_model", "distortion_coefficients",
+                                              "rectification_matrix", "projection_matrix", "rms_px",
+                                              "views_used", "corners_used", "stddev"}));
+  CameraCalibration calibration;
+  CameraIntrinsics& camera = calibration.intrinsics;
+  CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_width", 1, 100000, &camera.width, true));
+  CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_height", 1, 100000, &camera.height, true));
+  std::vector<double> k;
+  CAMRIG_RETURN_IF_ERROR(ReadMatrix(root, "camera_matrix", 3, 3, &k));
+  if (!(k[0] > 0 && k[4] > 0)) return root.ErrorAt("camera_matrix", "fx and fy (data[0], data[4]) must be > 0");
+  if (k[1] != 0 || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1) {
+    return root.ErrorAt("camera_matrix", "expected [fx 0 cx; 0 fy cy; 0 0 1] (no skew)");
+  }
+  camera.fx = k[0];
+  camera.cx = k[2];
+  camera.fy = k[4];
+  camera.cy = k[5];
+  std::string model;
+  CAMRIG_RETURN_IF_ERROR(root.GetChoice("distortion_model", {"plumb_bob"}, &model, true));
+  std::vector<double> d;
+  CAMRIG_RETURN_IF_ERROR(ReadMatrix(root, "distortion_coefficients", 1, 5, &d));
+  for (std::size_t i = 0; i < 5; ++i) camera.distortion[i] = d[i];
+
+  CAMRIG_RETURN_IF_ERROR(root.GetInRange("rms_px", 0.0, 1e6, &calibration.rms_px, false));
+  CAMRIG_RETURN_IF_ERROR(root.GetInRange("views_used", 0, 1000000, &calibration.views_used, false));
+  CAMRIG_RETURN_IF_ERROR(root.GetInRange("corners_used", 0, 1000000000, &calibration.corners_used, false));
+  if (auto stddev = root.OptionalChild("stddev")) {
+    if (!stddev->IsMap()) return root.ErrorAt("stddev", "expected a mapping of parameter: standard deviation");
+    CAMRIG_RETURN_IF_ERROR(stddev->CheckKnownKeys({"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}));
+    for (const char* name : IntrinsicParameterNames()) {
+      double value = 0;
+      if (!stddev->Has(name)) continue;
+      CAMRIG_RETURN_IF_ERROR(stddev->GetInRange(name, 0.0, 1e12, &value, true));
+      calibration.stddev[name] = value;
+    }
+  }
+  return calibration;
+}
+
+Status WriteCameraYaml(const std::string& path, const CameraCalibration& calibration) {
+  const CameraIntrinsics& c = calibration.intrinsics;
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << YAML::BeginMap;
+  out << YAML::Key << "image_width" << YAML::Value << c.width;
+  out << YAML::Key << "image_height" << YAML::Value << c.height;
+  EmitMatrix(out, "camera_matrix", 3, 3, {c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1});
+  out << YAML::Key << "distortion_model" << YAML::Value << "plumb_bob";
+  EmitMatrix(out, "distortion_coefficients", 1, 5,
+             {c.distortion[0], c.distortion[1], c.distortion[2], c.distortion[3], c.distortion[4]});
+  // ROS tools expect these two; camrig's images are not rectified.
+  EmitMatrix(out, "rectification_matrix", 3, 3, {1, 0, 0, 0, 1, 0, 0, 0, 1});
+  EmitMatrix(out, "projection_matrix", 3, 4, {c.fx, 0, c.cx, 0, 0, c.fy, c.cy, 0, 0, 0, 1, 0});
+  out << YAML::Key << "rms_px" << YAML::Value << calibration.rms_px;
+  out << YAML::Key << "views_used" << YAML::Value << calibration.views_used;
+  out << YAML::Key << "corners_used" << YAML::Value << calibration.corners_used;
+  out << YAML::Key << "stddev" << YAML::Value << YAML::BeginMap;
+  for (const char* name : IntrinsicParameterNames()) {
+    auto it = calibration.stddev.find(name);
+    if (it != calibration.stddev.end()) out << YAML::Key << name << YAML::Value << it->second;
+  }
+  out << YAML::EndMap;
+  out << YAML::EndMap;
+  std::string text = out.c_str();
+  text += "\n";
+  auto status = WriteFileAtomic(path, text);
+  if (!status.ok()) return std::move(status).error().WithContext("writing camera calibration " + path);
+  return OkStatus();
+}
+
+}  // namespace camrig::calib

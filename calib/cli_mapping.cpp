@@ -1,0 +1,275 @@
+// camrig-calib pose | transform | merge: the window pose, pixels -> mm, and the
+// multi-camera merge.
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "board/charuco_board.h"
+#include "calib/camera_yaml.h"
+#include "calib/cli.h"
+#include "calib/field_io.h"
+#include "calib/merge.h"
+#include "calib/pose.h"
+#include "calib/pose_yaml.h"
+#include "calib/transform.h"
+
+namespace camrig::calib {
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+constexpr int kExitBadInput = 2;
+
+int Fail(const char* command, const Error& error) {
+  std::fprintf(stderr, "camrig-calib %s: %s\n", command, error.message().c_str());
+  switch (error.code()) {
+    case Errc::kInvalidArgument:
+    case Errc::kParse:
+    case Errc::kNotFound:
+      return kExitBadInput;
+    default:
+      return kExitFailure;
+  }
+}
+
+// --window-thickness-mm and --window-index come as a pair.
+struct WindowFlags {
+  double thickness_mm = 0;
+  double index = 1;
+  CLI::Option* thickness_option = nullptr;
+  CLI::Option* index_option = nullptr;
+
+  void Add(CLI::App* sub, const std::string& what) {
+    thickness_option = sub->add_option("--window-thickness-mm", thickness_mm,
+                                       "Thickness of the flat window " + what + " (mm)");
+    index_option = sub->add_option("--window-index", index,
+                                   "Refractive index of that window (1.49 Perspex, 1.52 glass)");
+  }
+  Expected<std::optional<FlatWindow>> Get() const {
+    const bool has_thickness = thickness_option != nullptr && thickness_option->count() > 0;
+    const bool has_index = index_option != nullptr && index_option->count() > 0;
+    if (has_thickness != has_index) {
+      return Error(Errc::kInvalidArgument, "--window-thickness-mm and --window-index must be given together");
+    }
+    if (!has_thickness) return std::optional<FlatWindow>();
+    const FlatWindow window{thickness_mm, index};
+    CAMRIG_RETURN_IF_ERROR(ValidateWindow(window));
+    return std::optional<FlatWindow>(window);
+  }
+};
+
+std::string Lines(const std::vector<int>& lines) {
+  std::string out;
+  const std::size_t shown = std::min<std::size_t>(lines.size(), 10);
+  for (std::size_t i = 0; i < shown; ++i) out += (i ? ", " : "") + std::to_string(lines[i]);
+  if (lines.size() > shown) out += ", ... (" + std::to_string(lines.size() - shown) + " more)";
+  return out;
+}
+
+// ---- pose ----
+
+struct PoseArgs {
+  std::string board, camera, out, image;
+  WindowFlags window;
+};
+
+int RunPose(const PoseArgs& args) {
+  constexpr const char* kCmd = "pose";
+  auto window = args.window.Get();
+  if (!window.ok()) return Fail(kCmd, window.error());
+  auto spec = ReadBoardYaml(args.board);
+  if (!spec.ok()) return Fail(kCmd, spec.error());
+  auto board = CharucoBoard::Create(*spec);
+  if (!board.ok()) return Fail(kCmd, std::move(board).error().WithContext(args.board));
+  auto calibration = ReadCameraYaml(args.camera);
+  if (!calibration.ok()) return Fail(kCmd, calibration.error());
+  cv::Mat grey;
+  try {
+    grey = cv::imread(args.image, cv::IMREAD_GRAYSCALE | cv::IMREAD_ANYDEPTH);
+  } catch (const cv::Exception& e) {
+    return Fail(kCmd, Error(Errc::kParse, args.image + ": " + e.what()));
+  }
+  if (grey.empty()) return Fail(kCmd, Error(Errc::kParse, args.image + ": cannot read the image"));
+  PoseOptions options;
+  options.window = *window;
+  auto pose = EstimateWindowPoseFromImage(grey, *board, calibration->intrinsics, options);
+  if (!pose.ok()) return Fail(kCmd, std::move(pose).error().WithContext(args.image));
+  if (auto status = WritePoseYaml(args.out, *pose); !status.ok()) return Fail(kCmd, status.error());
+  const Eigen::Vector3d centre = pose->cam_from_world.SourceOrigin();
+  std::printf("pose: %d corners used (%d rejected), RMS %.4f px\n", pose->corners_used,
+              pose->corners_rejected, pose->rms_px);
+  std::printf(
+      "camera centre in the world frame: (%.3f, %.3f, %.3f) mm, stddev "
+      "t = (%.4f, %.4f, %.4f) mm\n",
+      centre.x(), centre.y(), centre.z(), pose->stddev[3], pose->stddev[4], pose->stddev[5]);
+  if (pose->similarity) {
+    std::printf(
+        "similarity (paper's method) fit residual: %.4f mm RMS over "
+        "the board corners\n",
+        pose->similarity->fit_rms_mm);
+  }
+  std::printf("wrote %s\n", args.out.c_str());
+  return kExitOk;
+}
+
+// ---- transform ----
+
+struct TransformArgs {
+  std::string camera, pose, in, out;
+  std::string method = "ray";
+  std::string format = "csv";
+  WindowFlags window;
+  GeoPivOptions geopiv;
+};
+
+int RunTransform(const TransformArgs& args) {
+  constexpr const char* kCmd = "transform";
+  auto method = ParseMappingMethod(args.method);
+  if (!method.ok()) return Fail(kCmd, method.error());
+  auto format = ParseFieldFormat(args.format);
+  if (!format.ok()) return Fail(kCmd, format.error());
+  auto cli_window = args.window.Get();
+  if (!cli_window.ok()) return Fail(kCmd, cli_window.error());
+  auto calibration = ReadCameraYaml(args.camera);
+  if (!calibration.ok()) return Fail(kCmd, calibration.error());
+  auto pose = ReadPoseYaml(args.pose);
+  if (!pose.ok()) return Fail(kCmd, pose.error());
+  const CameraIntrinsics& camera = calibration->intrinsics;
+  if (pose->image_width > 0 && camera.width > 0 &&
+      (pose->image_width != camera.width || pose->image_height != camera.height)) {
+    return Fail(kCmd, Error(Errc::kInvalidArgument,
+                            args.pose + ": pose image is " + std::to_string(pose->image_width) + "x" +
+                                std::to_string(pose->image_height) + " but " + args.camera + " is for " +
+                                std::to_string(camera.width) + "x" + std::to_string(camera.height)));
+  }
+  // The window the pose photo was taken through is the window the soil is seen
+  // through; flags may only add one when the pose photo had none.
+  std::optional<FlatWindow> window = pose->window;
+  if (*cli_window) {
+    if (window && (window->thickness_mm != (*cli_window)->thickness_mm ||
+                   window->refractive_index != (*cli_window)->refractive_index)) {
+      return Fail(kCmd, Error(Errc::kInvalidArgument,
+                              args.pose + ": the pose was estimated through a different window; "
+                                          "drop --window-thickness-mm/--window-index"));
+    }
+    window = *cli_window;
+  }
+  std::optional<PixelToPlaneMapper> mapper;
+  if (*method == MappingMethod::kSimilarity) {
+    if (!pose->similarity) {
+      return Fail(kCmd, Error(Errc::kInvalidArgument, args.pose + ": has no 'similarity' section"));
+    }
+    if (*cli_window) {
+      return Fail(kCmd, Error(Errc::kInvalidArgument,
+                              "--method similarity has no refraction model; "
+                              "drop the window flags"));
+    }
+    mapper = PixelToPlaneMapper::Similarity(camera, *pose->similarity);
+  } else {
+    mapper = PixelToPlaneMapper::Ray(camera, pose->cam_from_world, window);
+  }
+  auto field = ReadPixelField(args.in, *format, args.geopiv);
+  if (!field.ok()) return Fail(kCmd, field.error());
+  const TransformResult result = TransformField(*field, *mapper);
+  if (auto status = WriteWorldCsv(args.out, *field, result.mapped); !status.ok())
+    return Fail(kCmd, status.error());
+  std::printf("transform (%s%s): mapped %d of %zu points to %s\n", args.method.c_str(),
+              window && *method == MappingMethod::kRay ? ", through the window" : "", result.mapped_count,
+              field->points.size(), args.out.c_str());
+  if (field->dropped > 0) std::printf("dropped on reading: %s\n", field->dropped_reason.c_str());
+  if (!result.off_plane_lines.empty()) {
+    std::fprintf(stderr,
+                 "camrig-calib transform: %zu points do not map onto the "
+                 "window plane (%s %s), left out\n",
+                 result.off_plane_lines.size(), *format == FieldFormat::kGeoPiv ? "patches" : "lines",
+                 Lines(result.off_plane_lines).c_str());
+  }
+  if (result.mapped_count == 0 && !field->points.empty()) return kExitFailure;
+  return kExitOk;
+}
+
+// ---- merge ----
+
+struct MergeArgs {
+  double grid_mm = 0;
+  std::string out;
+  std::vector<std::string> inputs;
+};
+
+int RunMerge(const MergeArgs& args) {
+  constexpr const char* kCmd = "merge";
+  std::vector<std::vector<WorldSample>> cameras;
+  for (const auto& path : args.inputs) {
+    auto samples = ReadWorldCsv(path);
+    if (!samples.ok()) return Fail(kCmd, samples.error());
+    cameras.push_back(std::move(*samples));
+  }
+  auto result = MergeFields(cameras, args.grid_mm);
+  if (!result.ok()) return Fail(kCmd, result.error());
+  if (auto status = WriteMergedCsv(args.out, *result); !status.ok()) return Fail(kCmd, status.error());
+  std::printf("merge: %zu fields, %zu cells of %g mm, %d seen by two or more cameras\n", cameras.size(),
+              result->cells.size(), args.grid_mm, result->overlap_cells);
+  if (result->overlap_cells > 0) {
+    std::printf(
+        "disagreement between cameras in shared cells: mean %.4f mm, "
+        "max %.4f mm\n",
+        result->mean_disagreement_mm, result->max_disagreement_mm);
+  } else {
+    std::printf("no shared cells: the cameras' disagreement cannot be checked\n");
+  }
+  std::printf("wrote %s\n", args.out.c_str());
+  return kExitOk;
+}
+
+}  // namespace
+
+void AddPoseCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<PoseArgs>();
+  CLI::App* sub = app.add_subcommand("pose",
+                                     "Camera pose from one photo of the ChArUco board pressed against "
+                                     "the inside of the window");
+  sub->add_option("--board", args->board, "board.yaml")->required();
+  sub->add_option("--camera", args->camera, "camera.yaml from `intrinsics`")->required();
+  sub->add_option("--out", args->out, "pose.yaml to write")->required();
+  sub->add_option("IMAGE", args->image, "The pose photo")->required();
+  args->window.Add(sub, "the board was photographed through (board on its inner face)");
+  sub->callback([args, &exit_code] { exit_code = RunPose(*args); });
+}
+
+void AddTransformCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<TransformArgs>();
+  CLI::App* sub =
+      app.add_subcommand("transform", "Map pixel points and displacements to mm on the window plane");
+  sub->add_option("--camera", args->camera, "camera.yaml")->required();
+  sub->add_option("--pose", args->pose, "pose.yaml from `pose`")->required();
+  sub->add_option("--in", args->in,
+                  "Input: CSV with u_px,v_px[,du_px,dv_px], DICe solution or "
+                  "GeoPIV-RG .mat")
+      ->required();
+  sub->add_option("--out", args->out, "World CSV to write (adds x_mm,y_mm[,dx_mm,dy_mm])")->required();
+  sub->add_option("--method", args->method, "ray (default: exact ray/plane) or similarity (the paper's)");
+  sub->add_option("--format", args->format, "csv (default), dice or geopiv");
+  sub->add_option("--geopiv-var", args->geopiv.variable, "GeoPIV-RG variable (default: data, uvdata)");
+  sub->add_option("--geopiv-ref", args->geopiv.reference_image,
+                  "GeoPIV-RG reference image, 1-based (default 1)");
+  sub->add_option("--geopiv-def", args->geopiv.deformed_image,
+                  "GeoPIV-RG deformed image, 1-based (default last)");
+  args->window.Add(sub, "between camera and soil, if the pose photo was taken without it");
+  sub->callback([args, &exit_code] { exit_code = RunTransform(*args); });
+}
+
+void AddMergeCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<MergeArgs>();
+  CLI::App* sub =
+      app.add_subcommand("merge", "Merge several cameras' world CSVs onto one grid and check them");
+  sub->add_option("--grid-mm", args->grid_mm, "Grid cell size (mm)")->required();
+  sub->add_option("--out", args->out, "Merged CSV to write")->required();
+  sub->add_option("WORLD_CSV", args->inputs, "World CSVs from `transform`, one per camera")->required();
+  sub->callback([args, &exit_code] { exit_code = RunMerge(*args); });
+}
+
+}  // namespace camrig::calib

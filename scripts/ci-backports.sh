@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# CI's second build: camrig against the newer library generation — bookworm-backports' libgpiod 2.1
+# and libcamera 0.3, extracted into a private prefix by scripts/fetch-backports-prefix.sh, so the
+# system's libgpiod 1.6 / libcamera 0.0.3 stay untouched. Builds everything with warnings as errors
+# and runs the tests that need no hardware and are not long-running (labels integration, slow and
+# packaging are left to the first build).
+#   scripts/ci-backports.sh                 build dir build-backports, prefix build-backports/prefix
+#   CAMRIG_BACKPORTS_BUILD_DIR=DIR CAMRIG_BACKPORTS_PREFIX=DIR scripts/ci-backports.sh
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+
+build=${CAMRIG_BACKPORTS_BUILD_DIR:-build-backports}
+prefix=${CAMRIG_BACKPORTS_PREFIX:-$build/prefix}
+mkdir -p "$build"
+log="$build/fetch-backports.log"
+
+if [ ! -x scripts/fetch-backports-prefix.sh ] && [ ! -f scripts/fetch-backports-prefix.sh ]; then
+  echo "ci-backports: scripts/fetch-backports-prefix.sh is missing" >&2
+  exit 1
+fi
+bash scripts/fetch-backports-prefix.sh "$prefix" | tee "$log"
+
+# The fetch script's interface: it prints the PKG_CONFIG_PATH and LD_LIBRARY_PATH to use.
+pkg_config_path=$(sed -n 's/^PKG_CONFIG_PATH=//p' "$log" | tail -n1)
+ld_library_path=$(sed -n 's/^LD_LIBRARY_PATH=//p' "$log" | tail -n1)
+if [ -z "$pkg_config_path" ] || [ -z "$ld_library_path" ]; then
+  echo "ci-backports: fetch-backports-prefix.sh did not print PKG_CONFIG_PATH= and LD_LIBRARY_PATH=" >&2
+  exit 1
+fi
+export PKG_CONFIG_PATH="$pkg_config_path${PKG_CONFIG_PATH:+:$PKG_CONFIG_PATH}"
+export LD_LIBRARY_PATH="$ld_library_path${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+
+cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMRIG_WERROR=ON
+
+# The point of this build is the other generation: refuse to pass if the system's libraries were
+# picked up instead of the prefix's.
+gpiod_version=$(sed -n 's/^GPIOD_VERSION:INTERNAL=//p' "$build/CMakeCache.txt")
+libcamera_version=$(sed -n 's/^LIBCAMERA_VERSION:INTERNAL=//p' "$build/CMakeCache.txt")
+echo "ci-backports: configured with libgpiod ${gpiod_version:-none}, libcamera ${libcamera_version:-none}"
+case "$gpiod_version" in 2.*) ;; *)
+  echo "ci-backports: expected libgpiod 2.x from $prefix, got '${gpiod_version}'" >&2
+  exit 1
+  ;;
+esac
+case "$libcamera_version" in 0.0.* | "")
+  echo "ci-backports: expected libcamera >= 0.1 from $prefix, got '${libcamera_version}'" >&2
+  exit 1
+  ;;
+esac
+
+cmake --build "$build" -j"$(nproc)"
+(cd "$build" && ctest --output-on-failure -j"$(nproc)" --timeout 900 -LE 'integration|slow|packaging')
+echo "ci-backports: libgpiod $gpiod_version / libcamera $libcamera_version build passed"

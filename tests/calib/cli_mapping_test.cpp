@@ -1,0 +1,170 @@
+// camrig-calib pose / transform / merge, driven through their CLI11 subcommands
+// in-process.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "board/charuco_board.h"
+#include "calib/camera_yaml.h"
+#include "calib/cli.h"
+#include "calib/field_io.h"
+#include "calib/pose_yaml.h"
+#include "render/charuco_texture.h"
+#include "render/exact_renderer.h"
+
+namespace camrig::calib {
+namespace {
+
+CameraIntrinsics TestCamera() {
+  CameraIntrinsics c;
+  c.width = 1280;
+  c.height = 960;
+  c.fx = 1100.0;
+  c.fy = 1099.2;
+  c.cx = 642.3;
+  c.cy = 477.8;
+  c.distortion = {0.12, -0.30, 0.0008, -0.0005, 0.15};
+  return c;
+}
+
+class CliMapping : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           ("camrig_cli_mapping_" + std::to_string(getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::create_directories(dir_);
+    CameraCalibration calibration;
+    calibration.intrinsics = TestCamera();
+    ASSERT_TRUE(WriteCameraYaml(Path("camera.yaml"), calibration).ok());
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+
+  // Runs one camrig-calib command line; returns the exit code (CLI11 parse
+  // errors as main would: 2).
+  int Run(const std::string& command_line) {
+    CLI::App app("camrig-calib");
+    int exit_code = 0;
+    AddPoseCommand(app, exit_code);
+    AddTransformCommand(app, exit_code);
+    AddMergeCommand(app, exit_code);
+    app.require_subcommand(1);
+    try {
+      app.parse(command_line, /*program_name_included=*/false);
+    } catch (const CLI::ParseError&) {
+      return 2;
+    }
+    return exit_code;
+  }
+
+  std::filesystem::path dir_;
+};
+
+TEST_F(CliMapping, TransformMapsCsvToMillimetres) {
+  const CameraIntrinsics camera = TestCamera();
+  WindowPose pose;
+  pose.cam_from_world = LookAtPlane({60, 40, 300}, {100, 70, 0});
+  pose.image_width = camera.width;
+  pose.image_height = camera.height;
+  ASSERT_TRUE(WritePoseYaml(Path("pose.yaml"), pose).ok());
+  std::ofstream csv(Path("points.csv"));
+  csv << "name,u_px,v_px,du_px,dv_px\n";
+  std::vector<Eigen::Vector2d> truth;
+  for (int i = 0; i < 20; ++i) {
+    const Eigen::Vector3d world(50 + 5 * i, 40 + 3 * i, 0);
+    const auto p0 = ProjectToPixel(camera, pose.cam_from_world * world);
+    const auto p1 = ProjectToPixel(camera, pose.cam_from_world * (world + Eigen::Vector3d(0.5, -0.25, 0)));
+    char line[256];
+    std::snprintf(line, sizeof(line), "\"p,%d\",%.17g,%.17g,%.17g,%.17g\n", i, p0->x(), p0->y(),
+                  p1->x() - p0->x(), p1->y() - p0->y());
+    csv << line;
+    truth.push_back(world.head<2>());
+  }
+  csv.close();
+  ASSERT_EQ(Run("transform --camera " + Path("camera.yaml") + " --pose " + Path("pose.yaml") + " --in " +
+                Path("points.csv") + " --out " + Path("world.csv")),
+            0);
+  const auto samples = ReadWorldCsv(Path("world.csv"));
+  ASSERT_TRUE(samples.ok()) << samples.error().message();
+  ASSERT_EQ(samples->size(), truth.size());
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    EXPECT_LT(((*samples)[i].position_mm - truth[i]).norm(), 1e-6);
+    EXPECT_LT(((*samples)[i].displacement_mm - Eigen::Vector2d(0.5, -0.25)).norm(), 1e-6);
+  }
+  // The similarity method needs the pose's similarity section.
+  EXPECT_EQ(Run("transform --method similarity --camera " + Path("camera.yaml") + " --pose " +
+                Path("pose.yaml") + " --in " + Path("points.csv") + " --out " + Path("sim.csv")),
+            2);
+}
+
+TEST_F(CliMapping, BadInputExitsTwoWithTheLine) {
+  WindowPose pose;
+  pose.cam_from_world = LookAtPlane({60, 40, 300}, {100, 70, 0});
+  ASSERT_TRUE(WritePoseYaml(Path("pose.yaml"), pose).ok());
+  std::ofstream(Path("bad.csv")) << "u_px,v_px\n100,200\n100,2OO\n";
+  ::testing::internal::CaptureStderr();
+  const int code = Run("transform --camera " + Path("camera.yaml") + " --pose " + Path("pose.yaml") +
+                       " --in " + Path("bad.csv") + " --out " + Path("world.csv"));
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(code, 2);
+  EXPECT_NE(err.find("bad.csv:3:"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(Path("world.csv")));
+  // Half a window.
+  EXPECT_EQ(Run("transform --camera " + Path("camera.yaml") + " --pose " + Path("pose.yaml") + " --in " +
+                Path("bad.csv") + " --out " + Path("world.csv") + " --window-thickness-mm 10"),
+            2);
+  EXPECT_EQ(Run("transform --camera " + Path("absent.yaml") + " --pose " + Path("pose.yaml") + " --in " +
+                Path("bad.csv") + " --out " + Path("world.csv")),
+            2);
+  EXPECT_EQ(Run("merge --grid-mm 0 --out " + Path("m.csv") + " " + Path("bad.csv")), 2);
+}
+
+TEST_F(CliMapping, PoseFromRenderedPhotoThenMerge) {
+  const CameraIntrinsics camera = TestCamera();
+  CharucoBoardSpec spec;
+  spec.squares_x = 11;
+  spec.squares_y = 9;
+  spec.square_mm = 15;
+  spec.marker_mm = 11;
+  ASSERT_TRUE(WriteBoardYaml(Path("board.yaml"), spec).ok());
+  auto board = CharucoBoard::Create(spec);
+  ASSERT_TRUE(board.ok());
+  const Rigid3d truth = LookAtPlane({60, 50, 240}, {82.5, 67.5, 0});
+  RenderOptions options;
+  options.supersample = 4;
+  options.background = 0.3f;
+  options.blur_sigma_px = 0.6;
+  auto image = RenderExact(camera, truth, CharucoTexture(*board, 10), 0, options);
+  ASSERT_TRUE(image.ok()) << image.error().message();
+  ASSERT_TRUE(cv::imwrite(Path("pose.png"), *image));
+  ASSERT_EQ(Run("pose --board " + Path("board.yaml") + " --camera " + Path("camera.yaml") + " --out " +
+                Path("pose.yaml") + " " + Path("pose.png")),
+            0);
+  const auto pose = ReadPoseYaml(Path("pose.yaml"));
+  ASSERT_TRUE(pose.ok()) << pose.error().message();
+  EXPECT_LT((pose->cam_from_world.SourceOrigin() - truth.SourceOrigin()).norm(), 1.0);
+  EXPECT_TRUE(pose->similarity.has_value());
+  EXPECT_GT(pose->corners_used, 40);
+  EXPECT_EQ(Run("pose --board " + Path("board.yaml") + " --camera " + Path("camera.yaml") + " --out " +
+                Path("pose2.yaml") + " " + Path("absent.png")),
+            2);
+
+  std::ofstream(Path("a.csv")) << "x_mm,y_mm,dx_mm,dy_mm\n1,1,0.5,0\n5,5,1,1\n";
+  std::ofstream(Path("b.csv")) << "x_mm,y_mm,dx_mm,dy_mm\n1.5,1.5,0.7,0\n";
+  ASSERT_EQ(Run("merge --grid-mm 2 --out " + Path("merged.csv") + " " + Path("a.csv") + " " + Path("b.csv")),
+            0);
+  const auto merged = ReadWorldCsv(Path("merged.csv"));
+  ASSERT_TRUE(merged.ok()) << merged.error().message();
+  ASSERT_EQ(merged->size(), 2u);
+  EXPECT_NEAR((*merged)[0].displacement_mm.x(), 0.6, 1e-12);
+}
+
+}  // namespace
+}  // namespace camrig::calib

@@ -1,0 +1,355 @@
+// The synthetic camera as a free-running sensor: schedule, sequence numbers, drops, frame-duration
+// control, state machine, and the rendered image against the scene's truth.
+#include "camera/synthetic_camera.h"
+
+#include <gtest/gtest.h>
+#include <poll.h>
+
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "camera/backends.h"
+
+namespace camrig {
+namespace {
+
+Expected<CameraSettings> Settings(const std::string& yaml) {
+  CAMRIG_ASSIGN_OR_RETURN(YamlNode root, LoadYamlString(yaml, "node.yaml"));
+  CAMRIG_ASSIGN_OR_RETURN(YamlNode camera, root.Child("camera"));
+  CameraSettings settings;
+  CAMRIG_RETURN_IF_ERROR(ParseCameraSettings(camera, &settings));
+  return settings;
+}
+
+// A small, fast scene: 160x120 at 50 fps.
+const char* kSmallCamera = R"(
+camera:
+  backend: synthetic
+  width: 160
+  height: 120
+  frame_rate: 50
+  exposure_us: 2000
+  synthetic:
+    speckle: {density_per_mm2: 0.5, region_mm: [0, 0, 40, 30]}
+    phase_ns: 3000000
+    jitter_ns: 20000
+    line_time_ns: 18904
+    buffers: 4
+)";
+
+std::unique_ptr<SyntheticCamera> MakeCamera(const std::string& yaml) {
+  auto settings = Settings(yaml);
+  EXPECT_TRUE(settings.ok()) << settings.error().message();
+  if (!settings.ok()) return nullptr;
+  auto camera = SyntheticCamera::Create(*settings);
+  EXPECT_TRUE(camera.ok()) << camera.error().message();
+  return camera.ok() ? std::move(*camera) : nullptr;
+}
+
+// Polls the camera's fd and dequeues until `count` frames have arrived (or 30 s passed).
+std::vector<Frame> Collect(Camera& camera, std::size_t count) {
+  std::vector<Frame> frames;
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (frames.size() < count && std::chrono::steady_clock::now() < give_up) {
+    pollfd pfd{camera.fd(), POLLIN, 0};
+    if (poll(&pfd, 1, 1000) <= 0) continue;
+    std::vector<Frame> batch;
+    EXPECT_TRUE(camera.DequeueFrames(&batch).ok());
+    for (auto& f : batch) {
+      f.image = f.image.clone();
+      frames.push_back(std::move(f));
+    }
+  }
+  return frames;
+}
+
+TEST(CameraSettings, ParsesKeysAndKeepsBackendSection) {
+  auto settings = Settings(R"(
+camera:
+  backend: synthetic
+  id: cam3
+  width: 820
+  height: 616
+  frame_rate: 5
+  exposure_us: 8000
+  analogue_gain: 2.0
+  colour_gains: [1.5, 1.2]
+  lens_position: 2.5
+  synthetic: {noise_sigma: 0.01}
+  libcamera: {tuning: imx219.json}
+)");
+  ASSERT_TRUE(settings.ok()) << settings.error().message();
+  EXPECT_EQ(settings->id, "cam3");
+  EXPECT_EQ(settings->width, 820);
+  EXPECT_EQ(settings->height, 616);
+  EXPECT_DOUBLE_EQ(settings->frame_rate, 5);
+  EXPECT_EQ(settings->exposure_us, 8000);
+  EXPECT_DOUBLE_EQ(settings->analogue_gain, 2.0);
+  EXPECT_EQ(settings->colour_gains, (std::vector<double>{1.5, 1.2}));
+  EXPECT_DOUBLE_EQ(settings->lens_position, 2.5);
+  EXPECT_EQ(settings->config_file, "node.yaml");
+  EXPECT_EQ(settings->config_path, "camera.synthetic");
+  ASSERT_TRUE(settings->backend_options.IsMap());
+  EXPECT_EQ(settings->backend_options["noise_sigma"].as<double>(), 0.01);
+}
+
+TEST(CameraSettings, ErrorsNameTheKey) {
+  const struct {
+    const char* yaml;
+    const char* expected;
+  } cases[] = {
+      {"camera: {backend: webcam}", "camera.backend"},
+      {"camera: {widht: 100}", "camera.widht"},
+      {"camera: {frame_rate: 0}", "camera.frame_rate"},
+      {"camera: {exposure_us: fast}", "camera.exposure_us"},
+      {"camera: {colour_gains: [1.0]}", "camera.colour_gains"},
+      {"camera: {synthetic: {jiter_ns: 5}}", "camera.synthetic.jiter_ns"},
+      {"camera: {synthetic: {phase_ns: soon}}", "camera.synthetic.phase_ns"},
+      {"camera: {synthetic: {buffers: 1}}", "camera.synthetic.buffers"},
+      {"camera: {synthetic: {speckle: {region_mm: [0, 0, 1]}}}", "camera.synthetic.speckle.region_mm"},
+  };
+  for (const auto& c : cases) {
+    auto settings = Settings(c.yaml);
+    std::string message;
+    if (!settings.ok()) {
+      message = settings.error().message();
+    } else {
+      auto camera = OpenCamera(*settings);
+      ASSERT_FALSE(camera.ok()) << c.yaml;
+      message = camera.error().message();
+    }
+    EXPECT_NE(message.find(c.expected), std::string::npos) << c.yaml << " -> " << message;
+    EXPECT_NE(message.find("node.yaml:1"), std::string::npos) << message;
+  }
+}
+
+TEST(OpenCamera, UnknownBackendListsTheAvailableOnes) {
+  CameraSettings settings;
+  settings.backend = "firewire";
+  auto camera = OpenCamera(settings);
+  ASSERT_FALSE(camera.ok());
+  EXPECT_NE(camera.error().message().find("firewire"), std::string::npos);
+  EXPECT_NE(camera.error().message().find("available: synthetic"), std::string::npos) << camera.error().message();
+}
+
+TEST(OpenCamera, DefaultsGiveAWorkingSyntheticCamera) {
+  CameraSettings settings;
+  settings.width = 320;
+  settings.height = 240;
+  auto camera = OpenCamera(settings);
+  ASSERT_TRUE(camera.ok()) << camera.error().message();
+  EXPECT_EQ((*camera)->state(), Camera::State::kConfigured);
+  EXPECT_NE((*camera)->Describe().find("synthetic"), std::string::npos);
+}
+
+TEST(SyntheticCamera, WrongStateCallsAreRefused) {
+  auto camera = MakeCamera(kSmallCamera);
+  ASSERT_TRUE(camera);
+  Status stop = camera->Stop();
+  ASSERT_FALSE(stop.ok());
+  EXPECT_EQ(stop.error().code(), Errc::kWrongState);
+  ASSERT_TRUE(camera->Start().ok());
+  Status again = camera->Start();
+  ASSERT_FALSE(again.ok());
+  EXPECT_EQ(again.error().code(), Errc::kWrongState);
+  ASSERT_TRUE(camera->Stop().ok());
+  EXPECT_EQ(camera->state(), Camera::State::kConfigured);
+  ASSERT_TRUE(camera->Start().ok());  // restartable
+  ASSERT_TRUE(camera->Stop().ok());
+}
+
+// Timestamps follow t_k = t0 + phase + k * duration + jitter: fit a line to (sequence, timestamp).
+TEST(SyntheticCamera, ScheduleSequenceAndMetadataAsConfigured) {
+  auto camera = MakeCamera(kSmallCamera);
+  ASSERT_TRUE(camera);
+  const Nanos duration = camera->frame_duration();
+  EXPECT_EQ(duration % 18904, 0);
+  EXPECT_NEAR(static_cast<double>(duration), 20e6, 18904 / 2.0 + 1);
+  const Nanos before = MonotonicNow();
+  ASSERT_TRUE(camera->Start().ok());
+  const Nanos after = MonotonicNow();
+  const std::vector<Frame> frames = Collect(*camera, 40);
+  ASSERT_TRUE(camera->Stop().ok());
+  ASSERT_EQ(frames.size(), 40u);
+
+  double sk = 0, st = 0, skk = 0, skt = 0;
+  const double n = static_cast<double>(frames.size());
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const FrameMetadata& m = frames[i].metadata;
+    if (i > 0) {
+      EXPECT_GT(m.sensor_timestamp, frames[i - 1].metadata.sensor_timestamp);
+    }
+    EXPECT_EQ(m.exposure_us, 2000);
+    EXPECT_EQ(m.frame_duration, duration);
+    EXPECT_EQ(frames[i].image.cols, 160);
+    EXPECT_EQ(frames[i].image.rows, 120);
+    EXPECT_EQ(frames[i].image.type(), CV_8UC1);
+    const double k = static_cast<double>(m.sequence);
+    const double t = static_cast<double>(m.sensor_timestamp - before);
+    sk += k;
+    st += t;
+    skk += k * k;
+    skt += k * t;
+  }
+  // A prompt consumer on a quiet machine sees every frame; tolerate a few skipped under heavy load.
+  EXPECT_LE(frames.back().metadata.sequence - frames.front().metadata.sequence, 45u);
+  const double slope = (n * skt - sk * st) / (n * skk - sk * sk);
+  const double intercept = (st - slope * sk) / n;
+  double residual2 = 0;
+  for (const auto& f : frames) {
+    const double r = static_cast<double>(f.metadata.sensor_timestamp - before) - (intercept + slope * f.metadata.sequence);
+    residual2 += r * r;
+  }
+  const double jitter = std::sqrt(residual2 / (n - 2));
+  std::printf("period %.1f ns (set %lld), jitter %.0f ns (set 20000), phase-offset %.0f ns\n", slope,
+              static_cast<long long>(duration), jitter, intercept);
+  EXPECT_NEAR(slope, static_cast<double>(duration), 2000.0);
+  EXPECT_GT(jitter, 20000 * 0.6);
+  EXPECT_LT(jitter, 20000 * 1.5);
+  // t0 lies between the clock readings around Start(); the phase is 3 ms.
+  EXPECT_GT(intercept, 3e6 - 5 * 20000 / std::sqrt(n));
+  EXPECT_LT(intercept, static_cast<double>(after - before) + 3e6 + 5 * 20000 / std::sqrt(n));
+}
+
+TEST(SyntheticCamera, StalledConsumerSeesDropsAsSequenceGaps) {
+  auto camera = MakeCamera(kSmallCamera);
+  ASSERT_TRUE(camera);
+  ASSERT_TRUE(camera->Start().ok());
+  // Let the sensor run past the four buffers of the pool.
+  while (camera->dropped_frames() < 5) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::vector<Frame> frames;
+  ASSERT_TRUE(camera->DequeueFrames(&frames).ok());
+  ASSERT_TRUE(camera->Stop().ok());
+  ASSERT_FALSE(frames.empty());
+  EXPECT_LE(frames.size(), 4u);
+  EXPECT_GE(frames.front().metadata.sequence, 5u);  // the oldest frames were overwritten
+  for (std::size_t i = 1; i < frames.size(); ++i) {
+    EXPECT_GT(frames[i].metadata.sequence, frames[i - 1].metadata.sequence);
+  }
+}
+
+TEST(SyntheticCamera, FrameDurationIsQuantisedAndAppliedFromTheNextFrame) {
+  auto camera = MakeCamera(kSmallCamera);
+  ASSERT_TRUE(camera);
+  const Nanos line = 18904;
+  auto applied = camera->SetFrameDuration(33'333'333);
+  ASSERT_TRUE(applied.ok());
+  EXPECT_EQ(*applied % line, 0);
+  EXPECT_LE(std::abs(*applied - 33'333'333), line / 2);
+  // Below the minimum of (height + vblank) lines: clamped to it.
+  auto fastest = camera->SetFrameDuration(1000);
+  ASSERT_TRUE(fastest.ok());
+  EXPECT_EQ(*fastest, (120 + 32) * line);
+  EXPECT_FALSE(camera->SetFrameDuration(0).ok());
+
+  ASSERT_TRUE(camera->SetFrameDuration(20'000'000).ok());
+  ASSERT_TRUE(camera->Start().ok());
+  std::vector<Frame> frames = Collect(*camera, 5);
+  auto slower = camera->SetFrameDuration(40'000'000);
+  ASSERT_TRUE(slower.ok());
+  std::vector<Frame> later = Collect(*camera, 12);
+  ASSERT_TRUE(camera->Stop().ok());
+  ASSERT_EQ(later.size(), 12u);
+  // The frame in flight keeps the old duration; later ones have the new one, and their spacing.
+  EXPECT_EQ(later.back().metadata.frame_duration, *slower);
+  const double spacing =
+      static_cast<double>(later.back().metadata.sensor_timestamp - later[later.size() - 6].metadata.sensor_timestamp) /
+      static_cast<double>(later.back().metadata.sequence - later[later.size() - 6].metadata.sequence);
+  EXPECT_NEAR(spacing, static_cast<double>(*slower), 5 * 20000.0);
+}
+
+// Stop() must not sleep through the frame period: with 10 s frames it returns long before the next.
+TEST(SyntheticCamera, StopIsPromptWithLongFrames) {
+  std::string yaml = kSmallCamera;
+  yaml.replace(yaml.find("frame_rate: 50"), 14, "frame_rate: 0.1");
+  auto camera = MakeCamera(yaml);
+  ASSERT_TRUE(camera);
+  ASSERT_TRUE(camera->Start().ok());
+  const auto begin = std::chrono::steady_clock::now();
+  ASSERT_TRUE(camera->Stop().ok());
+  EXPECT_LT(std::chrono::steady_clock::now() - begin, std::chrono::seconds(5));
+}
+
+// The image of frame k shows the sand where the displacement field has carried it at t_k - epoch.
+TEST(SyntheticCamera, FrameShowsTheSceneAtItsTimestamp) {
+  auto camera = MakeCamera(R"(
+camera:
+  width: 320
+  height: 240
+  frame_rate: 20
+  synthetic:
+    speckle: {seed: 5, density_per_mm2: 0.04, dot_radius_mm: [0.5, 0.6], intensity: [0.8, 1.0], region_mm: [-30, -20, 30, 20]}
+    displacement: {translation_mm_per_s: [2.0, -1.0]}
+    intrinsics: {fx: 400, fy: 400, cx: 159.5, cy: 119.5, distortion: [0.05, -0.1, 0, 0, 0]}
+    pose: {position_mm: [0, 0, 150], look_at_mm: [1, 2, 0]}
+    noise_sigma: 0
+)");
+  ASSERT_TRUE(camera);
+  ASSERT_TRUE(camera->Start().ok());
+  std::vector<Frame> frames = Collect(*camera, 3);
+  ASSERT_TRUE(camera->Stop().ok());
+  ASSERT_EQ(frames.size(), 3u);
+  const Scene& scene = camera->scene();
+  ASSERT_TRUE(scene.speckle);
+  const DisplacementField* motion = scene.texture->Motion();
+  ASSERT_TRUE(motion);
+  const Frame& frame = frames.back();
+  const double t = static_cast<double>(frame.metadata.sensor_timestamp - camera->epoch()) / kNanosPerSecond;
+  const auto centres = scene.speckle->DotCentresAt(*motion, t);
+  const PlaneRect r = scene.speckle->spec().region_mm;
+  int dots = 0;
+  double worst = 0;
+  for (std::size_t i = 0; i < centres.size(); ++i) {
+    bool alone = true;
+    for (std::size_t j = 0; j < centres.size(); ++j) alone &= i == j || (centres[i] - centres[j]).norm() > 4.0;
+    const Eigen::Vector2d& reference = scene.speckle->dots()[i].centre_mm;
+    if (!alone || !PlaneRect{r.x0 + 2, r.y0 + 2, r.x1 - 2, r.y1 - 2}.Contains(reference.x(), reference.y())) continue;
+    const auto truth = ProjectToPixel(scene.camera, scene.cam_from_world * Eigen::Vector3d(centres[i].x(), centres[i].y(), 0));
+    if (!truth || truth->x() < 8 || truth->y() < 8 || truth->x() > 311 || truth->y() > 231) continue;
+    double m00 = 0, m10 = 0, m01 = 0;
+    for (int v = static_cast<int>(truth->y()) - 6; v <= static_cast<int>(truth->y()) + 6; ++v) {
+      for (int u = static_cast<int>(truth->x()) - 6; u <= static_cast<int>(truth->x()) + 6; ++u) {
+        const double w = frame.image.at<std::uint8_t>(v, u);
+        m00 += w;
+        m10 += w * u;
+        m01 += w * v;
+      }
+    }
+    const double error = (Eigen::Vector2d(m10 / m00, m01 / m00) - *truth).norm();
+    worst = std::max(worst, error);
+    ++dots;
+  }
+  std::printf("frame at t = %.4f s: %d dots, worst centroid error %.4f px\n", t, dots, worst);
+  ASSERT_GE(dots, 5);
+  // 8-bit quantisation of a ~2 px dot limits the centroid to a few hundredths of a pixel; a timestamp
+  // off by one frame would move the dots by 0.1 mm = 0.27 px.
+  EXPECT_LT(worst, 0.06);
+}
+
+TEST(SyntheticCamera, RenderSyntheticFrameWithoutTheSensor) {
+  auto settings = Settings(R"(
+camera:
+  width: 640
+  height: 480
+  synthetic: {noise_sigma: 0.004, seed: 9}
+)");
+  ASSERT_TRUE(settings.ok());
+  auto frame = RenderSyntheticFrame(*settings, 0);
+  ASSERT_TRUE(frame.ok()) << frame.error().message();
+  EXPECT_EQ(frame->cols, 640);
+  EXPECT_EQ(frame->rows, 480);
+  auto source = SyntheticFrameSource::Create(*settings);
+  ASSERT_TRUE(source.ok());
+  cv::Mat again;
+  ASSERT_TRUE((*source)->Render(0, 9, &again).ok());
+  EXPECT_EQ(cv::norm(*frame, again, cv::NORM_INF), 0.0);
+  // The default scene is sand: bright dots on a dark base.
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(*frame, &lo, &hi);
+  EXPECT_LT(lo, 10);
+  EXPECT_GT(hi, 150);
+}
+
+}  // namespace
+}  // namespace camrig
