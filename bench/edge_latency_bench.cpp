@@ -14,13 +14,20 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <CLI/CLI.hpp>
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
+#include <atomic>
 #include <map>
+#include <string>
 #include <mutex>
 #include <thread>
+
+// CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+#include <CLI/CLI.hpp>
+#pragma GCC diagnostic pop
 
 #include "common/atomic_file.h"
 #include "gpio/fake_bus.h"
@@ -65,7 +72,7 @@ void PrintHeader() {
     if (!(*source)->ReadEvents(&events).ok()) break;
     for (const EdgeEvent& e : events) {
       const Nanos latency = now - e.timestamp;
-      if (write(out_fd, &latency, sizeof latency) != sizeof latency) _exit(1);
+      if (write(out_fd, &latency, sizeof latency) != static_cast<ssize_t>(sizeof latency)) _exit(1);
       ++seen;
     }
   }
@@ -106,7 +113,7 @@ Status BusDelivery(const fs::path& root, int subscribers, int pulses) {
   CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FirePlan(line, plan, /*realtime=*/false, nullptr));
   std::vector<double> latencies_us;
   Nanos value = 0;
-  while (read(pipe_fds[0], &value, sizeof value) == sizeof value) latencies_us.push_back(value / 1e3);
+  while (read(pipe_fds[0], &value, sizeof value) == static_cast<ssize_t>(sizeof value)) latencies_us.push_back(value / 1e3);
   close(pipe_fds[0]);
   int incomplete = 0;
   for (const pid_t pid : children) {

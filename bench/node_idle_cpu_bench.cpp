@@ -6,12 +6,17 @@
 // Usage: bench_node_idle_cpu [--seconds 10] [--frame-rate 10] [--width 820 --height 616] [--node-binary PATH]
 #include <unistd.h>
 
-#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
+
+// CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+#include <CLI/CLI.hpp>
+#pragma GCC diagnostic pop
 
 #include "common/atomic_file.h"
 #include "trigger/local_rig.h"

@@ -11,13 +11,19 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-#include <CLI/CLI.hpp>
 #include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
+#include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <thread>
+
+// CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+#include <CLI/CLI.hpp>
+#pragma GCC diagnostic pop
 
 #include "capture/frame_sink.h"
 #include "capture/frame_writer.h"

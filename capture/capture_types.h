@@ -1,10 +1,9 @@
 // Small vocabulary shared by the node daemon's parts: capture modes, image formats, counters.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <atomic>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string_view>
 
 namespace camrig {
@@ -35,10 +34,14 @@ struct CounterValues {
 };
 
 inline nlohmann::json CountersToJson(const CounterValues& c) {
-  return {{"triggers", c.triggers},     {"saved", c.saved},
-          {"spooled", c.spooled},       {"dropped", c.dropped},
-          {"locked_out", c.locked_out}, {"missed_edges", c.missed_edges},
-          {"failed_triggers", c.failed_triggers}, {"sensor_drops", c.sensor_drops}};
+  return {{"triggers", c.triggers},
+          {"saved", c.saved},
+          {"spooled", c.spooled},
+          {"dropped", c.dropped},
+          {"locked_out", c.locked_out},
+          {"missed_edges", c.missed_edges},
+          {"failed_triggers", c.failed_triggers},
+          {"sensor_drops", c.sensor_drops}};
 }
 
 // The live counters: the poll loop counts triggers and losses, the writer threads count saves.
@@ -53,7 +56,7 @@ struct NodeCounters {
   std::atomic<std::uint64_t> sensor_drops{0};
 
   CounterValues Snapshot() const {
-    return {triggers.load(), saved.load(),        spooled.load(),         dropped.load(),
+    return {triggers.load(),   saved.load(),        spooled.load(),         dropped.load(),
             locked_out.load(), missed_edges.load(), failed_triggers.load(), sensor_drops.load()};
   }
   void Reset() {

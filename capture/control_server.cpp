@@ -13,13 +13,17 @@ namespace {
 // The loop answers within one poll iteration; this only guards against a wedged loop.
 constexpr auto kReplyTimeout = std::chrono::seconds(5);
 
-std::string ErrorBody(const std::string& message) { return nlohmann::json{{"error", message}}.dump(); }
+std::string ErrorBody(const std::string& message) {
+  return nlohmann::json{{"error", message}}.dump();
+}
 
 }  // namespace
 
 ControlServer::ControlServer() = default;
 
-ControlServer::~ControlServer() { Stop(); }
+ControlServer::~ControlServer() {
+  Stop();
+}
 
 Status ControlServer::Start(const std::string& address, int port) {
   request_fd_.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));

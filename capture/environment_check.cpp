@@ -38,12 +38,14 @@ std::vector<std::string> CheckNodeEnvironment(const NodeConfig& config) {
                          " is missing (share not mounted? frames would go to the spool)");
     }
     if (::access(storage.path.c_str(), W_OK) != 0) {
-      problems.push_back("storage: storage.path " + storage.path + " is not writable: " + std::strerror(errno));
+      problems.push_back("storage: storage.path " + storage.path +
+                         " is not writable: " + std::strerror(errno));
     }
   }
   if (IsDirectory(config.spool.path)) {
     if (::access(config.spool.path.c_str(), W_OK) != 0) {
-      problems.push_back("spool: spool.path " + config.spool.path + " is not writable: " + std::strerror(errno));
+      problems.push_back("spool: spool.path " + config.spool.path +
+                         " is not writable: " + std::strerror(errno));
     }
   } else {
     const std::string parent = ExistingAncestor(config.spool.path);

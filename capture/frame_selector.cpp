@@ -45,8 +45,8 @@ FrameSelector::EdgeOutcome FrameSelector::OnEdge(const EdgeEvent& edge, std::vec
   if (have_evicted_ && evicted_timestamp_ >= edge.timestamp) {
     // The frame this edge selects has already left the history: say so rather than keep a later one.
     Finish(runs_.back(), FrameDecision::Kind::kTriggerFailed,
-           "edge read after its frame left the history of " + std::to_string(history_.size()) + " frames", false,
-           out);
+           "edge read after its frame left the history of " + std::to_string(history_.size()) + " frames",
+           false, out);
     RemoveFinished();
     return EdgeOutcome::kStarted;
   }
@@ -100,12 +100,14 @@ void FrameSelector::OnTime(Nanos now, std::vector<FrameDecision>* out) {
   for (Run& run : runs_) {
     if (run.finished || now <= run.deadline) continue;
     if (run.saved == 0) {
-      Finish(run, FrameDecision::Kind::kTriggerFailed, "no frame within " + wait_ms + " ms of the edge", false, out);
+      Finish(run, FrameDecision::Kind::kTriggerFailed, "no frame within " + wait_ms + " ms of the edge",
+             false, out);
     } else if (options_.mode == CaptureMode::kGate && run.closed) {
       Finish(run, FrameDecision::Kind::kTriggerDone, "", false, out);
     } else {
       Finish(run, FrameDecision::Kind::kTriggerFailed,
-             "frames stopped after " + std::to_string(run.saved) + " (none for " + wait_ms + " ms)", false, out);
+             "frames stopped after " + std::to_string(run.saved) + " (none for " + wait_ms + " ms)", false,
+             out);
     }
   }
   RemoveFinished();
@@ -132,7 +134,8 @@ void FrameSelector::Finish(Run& run, FrameDecision::Kind kind, std::string reaso
 }
 
 void FrameSelector::RemoveFinished() {
-  runs_.erase(std::remove_if(runs_.begin(), runs_.end(), [](const Run& r) { return r.finished; }), runs_.end());
+  runs_.erase(std::remove_if(runs_.begin(), runs_.end(), [](const Run& r) { return r.finished; }),
+              runs_.end());
 }
 
 }  // namespace camrig

@@ -90,7 +90,8 @@ class FrameSelector {
   };
 
   void Apply(Run& run, const FrameMetadata& frame, std::vector<FrameDecision>* out);
-  void Finish(Run& run, FrameDecision::Kind kind, std::string reason, bool cut, std::vector<FrameDecision>* out);
+  void Finish(Run& run, FrameDecision::Kind kind, std::string reason, bool cut,
+              std::vector<FrameDecision>* out);
   void RemoveFinished();
 
   FrameSelectorOptions options_;

@@ -76,7 +76,8 @@ Status FrameSink::Init() {
   if (Status made = MakeDirectories(spool_.path); !made.ok()) {
     return std::move(made).error().WithContext("spool.path " + spool_.path);
   }
-  if (::access(spool_.path.c_str(), W_OK) != 0) return SystemError("spool.path " + spool_.path + " is not writable", errno);
+  if (::access(spool_.path.c_str(), W_OK) != 0)
+    return SystemError("spool.path " + spool_.path + " is not writable", errno);
   CAMRIG_RETURN_IF_ERROR(IndexLeftovers());
   CheckStorage();
   return OkStatus();
@@ -114,7 +115,8 @@ Status FrameSink::IndexLeftovers() {
         if (::stat(full.c_str(), &st) != 0) continue;
         const auto key = std::make_pair(rel, StemOf(name));
         auto [pos, inserted] = by_stem.emplace(key, found.size());
-        if (inserted) found.push_back(Found{FromTimespec(st.st_mtim), rel, key.second, SpoolEntry{rel, "", "", 0}});
+        if (inserted)
+          found.push_back(Found{FromTimespec(st.st_mtim), rel, key.second, SpoolEntry{rel, "", "", 0}});
         Found& f = found[pos->second];
         (image ? f.entry.image_name : f.entry.sidecar_name) = name;
         f.entry.bytes += static_cast<std::uint64_t>(st.st_size);
@@ -150,8 +152,9 @@ StorageState FrameSink::CheckStorage() {
       spdlog::info("storage: {} is available (marker {} present, writable)", storage_.path, storage_.marker);
     } else {
       spdlog::warn("storage: {} unavailable ({}): frames go to the spool {}", storage_.path,
-                   !s.path_exists ? "path missing" : !s.marker_present ? "marker " + storage_.marker + " missing"
-                                                                     : "not writable",
+                   !s.path_exists      ? "path missing"
+                   : !s.marker_present ? "marker " + storage_.marker + " missing"
+                                       : "not writable",
                    spool_.path);
     }
   }
@@ -168,7 +171,8 @@ StorageState FrameSink::storage_state() const {
 SpoolState FrameSink::spool_state() const {
   std::lock_guard lock(mutex_);
   SpoolState s;
-  for (const auto& [key, e] : spooled_) s.files += (e.image_name.empty() ? 0 : 1) + (e.sidecar_name.empty() ? 0 : 1);
+  for (const auto& [key, e] : spooled_)
+    s.files += (e.image_name.empty() ? 0 : 1) + (e.sidecar_name.empty() ? 0 : 1);
   s.bytes = spool_bytes_;
   s.limit_bytes = limit_bytes_;
   return s;
@@ -203,7 +207,8 @@ Status FrameSink::WriteTo(const std::string& root, const FrameRecord& record,
   return OkStatus();
 }
 
-Status FrameSink::WriteFrame(const FrameRecord& record, const std::vector<unsigned char>& encoded, bool* spooled) {
+Status FrameSink::WriteFrame(const FrameRecord& record, const std::vector<unsigned char>& encoded,
+                             bool* spooled) {
   *spooled = false;
   if (storage_ok_.load()) {
     Status s = WriteTo(storage_.path, record, encoded, false);
@@ -245,8 +250,8 @@ Status FrameSink::WriteFrame(const FrameRecord& record, const std::vector<unsign
   }
   if (!s.ok()) {
     counters_->dropped.fetch_add(1);
-    spdlog::error("spool write FAILED: DROPPED frame {} of session {}: {}", record.frame_index, record.session,
-                  s.error().message());
+    spdlog::error("spool write FAILED: DROPPED frame {} of session {}: {}", record.frame_index,
+                  record.session, s.error().message());
     return std::move(s).error().WithContext("spool");
   }
   counters_->saved.fetch_add(1);
@@ -255,7 +260,8 @@ Status FrameSink::WriteFrame(const FrameRecord& record, const std::vector<unsign
   return OkStatus();
 }
 
-Status FrameSink::WriteManifest(const std::string& session, const std::string& camera_id, const std::string& text) {
+Status FrameSink::WriteManifest(const std::string& session, const std::string& camera_id,
+                                const std::string& text) {
   const std::string rel = session + "/" + camera_id;
   if (storage_ok_.load()) {
     Status s = MakeDirectories(storage_.path + "/" + rel);

@@ -80,8 +80,8 @@ class FrameSink {
   };
   using OrderKey = std::pair<int, std::uint64_t>;  // (0 = left by an earlier run, 1 = this run), order
 
-  Status WriteTo(const std::string& root, const FrameRecord& record, const std::vector<unsigned char>& encoded,
-                 bool spooled);
+  Status WriteTo(const std::string& root, const FrameRecord& record,
+                 const std::vector<unsigned char>& encoded, bool spooled);
   void MarkStorageUnavailable(const Error& why);
   Status IndexLeftovers();
 
@@ -99,7 +99,7 @@ class FrameSink {
   std::map<OrderKey, SpoolEntry> spooled_;
   std::uint64_t spool_bytes_ = 0;
   std::uint64_t spool_reserved_ = 0;  // bytes being written now
-  std::mutex drain_mutex_;           // one drain at a time
+  std::mutex drain_mutex_;            // one drain at a time
 };
 
 }  // namespace camrig

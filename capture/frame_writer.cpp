@@ -1,8 +1,7 @@
 #include "capture/frame_writer.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <cstring>
+#include <opencv2/imgcodecs.hpp>
 
 namespace camrig {
 namespace {
@@ -10,8 +9,8 @@ namespace {
 Status CheckGrey(const cv::Mat& image) {
   if (image.empty()) return Error(Errc::kInvalidArgument, "empty image");
   if (image.type() != CV_8UC1 && image.type() != CV_16UC1) {
-    return Error(Errc::kInvalidArgument, "expected an 8- or 16-bit grey image, got OpenCV type " +
-                                             std::to_string(image.type()));
+    return Error(Errc::kInvalidArgument,
+                 "expected an 8- or 16-bit grey image, got OpenCV type " + std::to_string(image.type()));
   }
   return OkStatus();
 }
@@ -42,7 +41,8 @@ Expected<std::vector<unsigned char>> EncodePgm(const cv::Mat& image) {
   return out;
 }
 
-Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageFormat format, int png_compression) {
+Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageFormat format,
+                                                 int png_compression) {
   CAMRIG_RETURN_IF_ERROR(CheckGrey(image));
   if (format == ImageFormat::kPgm) return EncodePgm(image);
   std::vector<unsigned char> out;

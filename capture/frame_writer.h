@@ -2,10 +2,9 @@
 // (docs/contracts.md). Pure functions; the files are written by FrameSink.
 #pragma once
 
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-
-#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -42,7 +41,8 @@ struct FrameRecord {
 };
 
 // Lossless encodings of an 8- or 16-bit grey image. png_compression: 0..9 (zlib level).
-Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageFormat format, int png_compression);
+Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageFormat format,
+                                                 int png_compression);
 // Binary PGM (P5): maxval 255 or 65535 (16-bit samples big-endian, as the format requires).
 Expected<std::vector<unsigned char>> EncodePgm(const cv::Mat& image);
 

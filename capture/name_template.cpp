@@ -19,8 +19,8 @@ Expected<Placeholder> ParsePlaceholder(const std::string& pattern, const std::st
   if (colon != std::string::npos) {
     const std::string spec = inner.substr(colon + 1);
     if (spec.size() < 2 || spec[0] != '0' || spec.size() > 3) {
-      return Error(Errc::kInvalidArgument,
-                   "bad pad '" + spec + "' in '{" + inner + "}' of '" + pattern + "' (expected :0N, N <= 20)");
+      return Error(Errc::kInvalidArgument, "bad pad '" + spec + "' in '{" + inner + "}' of '" + pattern +
+                                               "' (expected :0N, N <= 20)");
     }
     for (std::size_t i = 1; i < spec.size(); ++i) {
       if (!std::isdigit(static_cast<unsigned char>(spec[i]))) {
@@ -71,8 +71,8 @@ Expected<std::string> RenderTemplate(const std::string& pattern, const TemplateV
         }
         if (const auto* text = std::get_if<std::string>(&it->second)) {
           if (p.pad > 0) {
-            return Error(Errc::kInvalidArgument, "'{" + p.name + "}' is text and cannot be padded in '" +
-                                                     pattern + "'");
+            return Error(Errc::kInvalidArgument,
+                         "'{" + p.name + "}' is text and cannot be padded in '" + pattern + "'");
           }
           out += *text;
           return OkStatus();
@@ -102,15 +102,15 @@ Expected<std::vector<std::string>> TemplatePlaceholders(const std::string& patte
 
 Status CheckSessionName(const std::string& name) {
   if (name.empty() || name.size() > 64) {
-    return Error(Errc::kInvalidArgument, "session name must be 1 to 64 characters, got " +
-                                             std::to_string(name.size()));
+    return Error(Errc::kInvalidArgument,
+                 "session name must be 1 to 64 characters, got " + std::to_string(name.size()));
   }
   if (name[0] == '.') return Error(Errc::kInvalidArgument, "session name must not start with '.': " + name);
   for (const char c : name) {
     const bool ok = std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-';
     if (!ok) {
-      return Error(Errc::kInvalidArgument,
-                   "session name '" + name + "' has '" + std::string(1, c) + "' (allowed: A-Z a-z 0-9 . _ -)");
+      return Error(Errc::kInvalidArgument, "session name '" + name + "' has '" + std::string(1, c) +
+                                               "' (allowed: A-Z a-z 0-9 . _ -)");
     }
   }
   return OkStatus();
@@ -118,7 +118,8 @@ Status CheckSessionName(const std::string& name) {
 
 Status CheckFileStem(const std::string& stem) {
   if (stem.empty()) return Error(Errc::kInvalidArgument, "file name is empty");
-  if (stem[0] == '.') return Error(Errc::kInvalidArgument, "file name '" + stem + "' starts with '.' (hidden)");
+  if (stem[0] == '.')
+    return Error(Errc::kInvalidArgument, "file name '" + stem + "' starts with '.' (hidden)");
   if (stem.find('/') != std::string::npos) {
     return Error(Errc::kInvalidArgument, "file name '" + stem + "' contains '/'");
   }

@@ -22,15 +22,19 @@ Status CheckIdentifier(const YamlNode& node, const std::string& key, const std::
   }
   for (const char c : value) {
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '_' || c == '-')) {
-      return node.ErrorAt(key, "'" + value + "' has '" + std::string(1, c) + "' (allowed: A-Z a-z 0-9 . _ -)");
+      return node.ErrorAt(key,
+                          "'" + value + "' has '" + std::string(1, c) + "' (allowed: A-Z a-z 0-9 . _ -)");
     }
   }
   return OkStatus();
 }
 
 TemplateValues FileTemplateValues(const NodeConfig& c) {
-  return {{"camera", c.camera_id}, {"host", c.host}, {"session", std::string("session")},
-          {"frame", std::uint64_t{0}}, {"trigger", std::uint64_t{0}}};
+  return {{"camera", c.camera_id},
+          {"host", c.host},
+          {"session", std::string("session")},
+          {"frame", std::uint64_t{0}},
+          {"trigger", std::uint64_t{0}}};
 }
 
 TemplateValues SessionTemplateValues(const NodeConfig& c, const std::string& date) {
@@ -68,7 +72,9 @@ Status ParseCapture(const YamlNode& node, CaptureConfig* out) {
       {"mode", "burst_frames", "max_frame_wait_ms", "queue_frames", "writer_threads", "history_frames"}));
   std::string mode = "still";
   CAMRIG_RETURN_IF_ERROR(node.GetChoice("mode", {"still", "burst", "gate"}, &mode, false));
-  out->mode = mode == "still" ? CaptureMode::kStill : mode == "burst" ? CaptureMode::kBurst : CaptureMode::kGate;
+  out->mode = mode == "still"   ? CaptureMode::kStill
+              : mode == "burst" ? CaptureMode::kBurst
+                                : CaptureMode::kGate;
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("burst_frames", 1, 10'000, &out->burst_frames, false));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("max_frame_wait_ms", 1, 600'000, &out->max_frame_wait_ms, false));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("queue_frames", 1, 4096, &out->queue_frames, false));
@@ -78,7 +84,8 @@ Status ParseCapture(const YamlNode& node, CaptureConfig* out) {
 }
 
 Status ParseStorage(const YamlNode& node, const NodeConfig& config, StorageConfig* out) {
-  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"path", "marker", "format", "png_compression", "name_template"}));
+  CAMRIG_RETURN_IF_ERROR(
+      node.CheckKnownKeys({"path", "marker", "format", "png_compression", "name_template"}));
   CAMRIG_RETURN_IF_ERROR(node.Get("path", &out->path));
   if (out->path.empty() || out->path[0] != '/') return node.ErrorAt("path", "expected an absolute path");
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("marker", &out->marker));
@@ -87,14 +94,17 @@ Status ParseStorage(const YamlNode& node, const NodeConfig& config, StorageConfi
   }
   std::string format = "png";
   CAMRIG_RETURN_IF_ERROR(node.GetChoice("format", {"png", "tiff", "pgm"}, &format, false));
-  out->format = format == "png" ? ImageFormat::kPng : format == "tiff" ? ImageFormat::kTiff : ImageFormat::kPgm;
+  out->format = format == "png"    ? ImageFormat::kPng
+                : format == "tiff" ? ImageFormat::kTiff
+                                   : ImageFormat::kPgm;
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("png_compression", 0, 9, &out->png_compression, false));
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("name_template", &out->name_template));
   auto names = TemplatePlaceholders(out->name_template);
   if (!names.ok()) return node.ErrorAt("name_template", names.error().message());
   bool has_frame = false;
   for (const auto& n : *names) has_frame = has_frame || n == "frame";
-  if (!has_frame) return node.ErrorAt("name_template", "must contain {frame} so that frames do not overwrite");
+  if (!has_frame)
+    return node.ErrorAt("name_template", "must contain {frame} so that frames do not overwrite");
   NodeConfig probe = config;
   probe.storage.name_template = out->name_template;
   auto stem = RenderTemplate(out->name_template, FileTemplateValues(probe));
@@ -107,8 +117,8 @@ Status ParseSpool(const YamlNode& node, SpoolConfig* out) {
   CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"path", "limit_mb"}));
   CAMRIG_RETURN_IF_ERROR(node.Get("path", &out->path));
   if (out->path.empty() || out->path[0] != '/') return node.ErrorAt("path", "expected an absolute path");
-  CAMRIG_RETURN_IF_ERROR(node.GetInRange("limit_mb", std::int64_t{1}, std::int64_t{1} << 30, &out->limit_mb,
-                                         false));
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetInRange("limit_mb", std::int64_t{1}, std::int64_t{1} << 30, &out->limit_mb, false));
   return OkStatus();
 }
 
@@ -117,8 +127,8 @@ Status ParseControl(const YamlNode& node, ControlConfig* out) {
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("listen", &out->listen));
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("port_file", &out->port_file));
   const auto colon = out->listen.rfind(':');
-  const std::string expected = "expected ADDRESS:PORT (e.g. 0.0.0.0:8470; port 0 = any free port), got '" +
-                               out->listen + "'";
+  const std::string expected =
+      "expected ADDRESS:PORT (e.g. 0.0.0.0:8470; port 0 = any free port), got '" + out->listen + "'";
   if (colon == std::string::npos || colon == 0 || colon + 1 == out->listen.size()) {
     return node.ErrorAt("listen", expected);
   }
@@ -149,19 +159,19 @@ Status ParseSession(const YamlNode& node, const NodeConfig& config, SessionConfi
 Expected<NodeConfig> ParseNodeConfig(const YamlNode& root) {
   NodeConfig c;
   c.source_file = root.file();
-  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys(
-      {"camera_id", "host", "camera", "trigger", "capture", "storage", "spool", "control", "session", "log_level"}));
+  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys({"camera_id", "host", "camera", "trigger", "capture", "storage",
+                                              "spool", "control", "session", "log_level"}));
   CAMRIG_RETURN_IF_ERROR(root.Get("camera_id", &c.camera_id));
   CAMRIG_RETURN_IF_ERROR(CheckIdentifier(root, "camera_id", c.camera_id));
   c.host = LocalHostName();
   CAMRIG_RETURN_IF_ERROR(root.GetOptional("host", &c.host));
   CAMRIG_RETURN_IF_ERROR(CheckIdentifier(root, "host", c.host));
-  CAMRIG_RETURN_IF_ERROR(
-      root.GetChoice("log_level", {"trace", "debug", "info", "warn", "error", "critical", "off"}, &c.log_level,
-                     false));
+  CAMRIG_RETURN_IF_ERROR(root.GetChoice(
+      "log_level", {"trace", "debug", "info", "warn", "error", "critical", "off"}, &c.log_level, false));
 
   // capture first: the trigger's edge selection depends on the mode.
-  if (auto capture = root.OptionalChild("capture")) CAMRIG_RETURN_IF_ERROR(ParseCapture(*capture, &c.capture));
+  if (auto capture = root.OptionalChild("capture"))
+    CAMRIG_RETURN_IF_ERROR(ParseCapture(*capture, &c.capture));
   CAMRIG_ASSIGN_OR_RETURN(YamlNode camera, root.Child("camera"));
   CAMRIG_RETURN_IF_ERROR(ParseCameraSettings(camera, &c.camera));
   CAMRIG_ASSIGN_OR_RETURN(YamlNode trigger, root.Child("trigger"));
@@ -171,9 +181,11 @@ Expected<NodeConfig> ParseNodeConfig(const YamlNode& root) {
   CAMRIG_ASSIGN_OR_RETURN(YamlNode spool, root.Child("spool"));
   CAMRIG_RETURN_IF_ERROR(ParseSpool(spool, &c.spool));
   if (c.spool.path == c.storage.path) {
-    return spool.ErrorAt("path", "must differ from storage.path (the spool is local, the storage is the share)");
+    return spool.ErrorAt("path",
+                         "must differ from storage.path (the spool is local, the storage is the share)");
   }
-  if (auto control = root.OptionalChild("control")) CAMRIG_RETURN_IF_ERROR(ParseControl(*control, &c.control));
+  if (auto control = root.OptionalChild("control"))
+    CAMRIG_RETURN_IF_ERROR(ParseControl(*control, &c.control));
   if (auto session = root.OptionalChild("session")) {
     CAMRIG_RETURN_IF_ERROR(ParseSession(*session, c, &c.session));
   }
@@ -192,28 +204,38 @@ Expected<std::string> DefaultSessionName(const NodeConfig& config, Nanos realtim
   gmtime_r(&seconds, &utc);
   std::array<char, 16> date{};
   std::strftime(date.data(), date.size(), "%Y%m%d", &utc);
-  CAMRIG_ASSIGN_OR_RETURN(std::string name,
-                          RenderTemplate(config.session.default_name, SessionTemplateValues(config, date.data())));
+  CAMRIG_ASSIGN_OR_RETURN(std::string name, RenderTemplate(config.session.default_name,
+                                                           SessionTemplateValues(config, date.data())));
   CAMRIG_RETURN_IF_ERROR(CheckSessionName(name));
   return name;
 }
 
 nlohmann::json NodeConfigToJson(const NodeConfig& c) {
   using nlohmann::json;
-  const auto edge = [](EdgeSelect e) { return e == EdgeSelect::kRising ? "rising" : e == EdgeSelect::kFalling ? "falling" : "both"; };
-  json camera = {{"backend", c.camera.backend}, {"id", c.camera.id}, {"width", c.camera.width},
-                 {"height", c.camera.height}, {"frame_rate", c.camera.frame_rate},
-                 {"exposure_us", c.camera.exposure_us}, {"analogue_gain", c.camera.analogue_gain},
-                 {"colour_gains", c.camera.colour_gains}, {"lens_position", c.camera.lens_position}};
+  const auto edge = [](EdgeSelect e) {
+    return e == EdgeSelect::kRising ? "rising" : e == EdgeSelect::kFalling ? "falling" : "both";
+  };
+  json camera = {{"backend", c.camera.backend},
+                 {"id", c.camera.id},
+                 {"width", c.camera.width},
+                 {"height", c.camera.height},
+                 {"frame_rate", c.camera.frame_rate},
+                 {"exposure_us", c.camera.exposure_us},
+                 {"analogue_gain", c.camera.analogue_gain},
+                 {"colour_gains", c.camera.colour_gains},
+                 {"lens_position", c.camera.lens_position}};
   json trigger = {{"backend", c.trigger.line.backend}, {"bus_path", c.trigger.line.bus_path},
-                  {"chip", c.trigger.line.chip}, {"line", c.trigger.line.line},
+                  {"chip", c.trigger.line.chip},       {"line", c.trigger.line.line},
                   {"edge", edge(c.trigger.line.edge)}, {"active_low", c.trigger.line.active_low},
                   {"lockout_ms", c.trigger.lockout_ms}};
-  json capture = {{"mode", CaptureModeName(c.capture.mode)}, {"burst_frames", c.capture.burst_frames},
-                  {"max_frame_wait_ms", c.capture.max_frame_wait_ms}, {"queue_frames", c.capture.queue_frames},
-                  {"writer_threads", c.capture.writer_threads}, {"history_frames", c.capture.history_frames}};
-  json storage = {{"path", c.storage.path}, {"marker", c.storage.marker},
-                  {"format", ImageFormatExtension(c.storage.format)}, {"png_compression", c.storage.png_compression},
+  json capture = {
+      {"mode", CaptureModeName(c.capture.mode)},          {"burst_frames", c.capture.burst_frames},
+      {"max_frame_wait_ms", c.capture.max_frame_wait_ms}, {"queue_frames", c.capture.queue_frames},
+      {"writer_threads", c.capture.writer_threads},       {"history_frames", c.capture.history_frames}};
+  json storage = {{"path", c.storage.path},
+                  {"marker", c.storage.marker},
+                  {"format", ImageFormatExtension(c.storage.format)},
+                  {"png_compression", c.storage.png_compression},
                   {"name_template", c.storage.name_template}};
   return json{{"source_file", c.source_file},
               {"camera_id", c.camera_id},

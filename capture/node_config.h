@@ -2,9 +2,8 @@
 // validated with errors that name file:line: key, unknown keys rejected.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "camera/camera.h"
@@ -24,11 +23,11 @@ struct TriggerConfig {
 
 struct CaptureConfig {
   CaptureMode mode = CaptureMode::kStill;
-  int burst_frames = 5;         // burst: frames saved per trigger
+  int burst_frames = 5;          // burst: frames saved per trigger
   int max_frame_wait_ms = 1000;  // a trigger with no frame this long after its edge has failed
-  int queue_frames = 16;        // frames waiting for the writers; beyond this they are dropped
+  int queue_frames = 16;         // frames waiting for the writers; beyond this they are dropped
   int writer_threads = 2;
-  int history_frames = 4;       // recent frames kept so an edge read after its frame still finds it
+  int history_frames = 4;  // recent frames kept so an edge read after its frame still finds it
 };
 
 struct StorageConfig {
@@ -47,8 +46,8 @@ struct SpoolConfig {
 struct ControlConfig {
   std::string listen = "0.0.0.0:8470";
   std::string address = "0.0.0.0";  // from listen
-  int port = 8470;                   // from listen; 0 = any free port (tests)
-  std::string port_file;             // if set, the bound port is written here (atomically)
+  int port = 8470;                  // from listen; 0 = any free port (tests)
+  std::string port_file;            // if set, the bound port is written here (atomically)
 };
 
 struct SessionConfig {

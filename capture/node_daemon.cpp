@@ -65,7 +65,9 @@ void DrainFd(int fd) {
 
 }  // namespace
 
-std::string_view CamrigVersion() { return CAMRIG_VERSION; }
+std::string_view CamrigVersion() {
+  return CAMRIG_VERSION;
+}
 
 void NodeDaemon::FrameRing::Put(const Frame& frame) {
   frame.image.copyTo(images_[next_]);  // reuses the buffer once it has the frame's size
@@ -87,7 +89,8 @@ NodeDaemon::NodeDaemon(NodeConfig config)
       writers_(WriterOptionsFor(config_), &sink_),
       selector_(SelectorOptions(config_)),
       ring_(static_cast<std::size_t>(config_.capture.history_frames) + 1),
-      lockout_(std::make_unique<LockoutFilter>(static_cast<Nanos>(config_.trigger.lockout_ms) * kNanosPerMilli)) {
+      lockout_(
+          std::make_unique<LockoutFilter>(static_cast<Nanos>(config_.trigger.lockout_ms) * kNanosPerMilli)) {
   edge_batch_.reserve(64);
   frame_batch_.reserve(16);
   decisions_.reserve(64);
@@ -115,13 +118,15 @@ Status NodeDaemon::OpenSignals() {
 
 Status NodeDaemon::OpenTimer() {
   tick_period_ = 200 * kNanosPerMilli;
-  if (notifier_.watchdog_interval() > 0) tick_period_ = std::min(tick_period_, notifier_.watchdog_interval() / 2);
+  if (notifier_.watchdog_interval() > 0)
+    tick_period_ = std::min(tick_period_, notifier_.watchdog_interval() / 2);
   timer_fd_.reset(::timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC));
   if (!timer_fd_.valid()) return SystemError("timerfd_create", errno);
   itimerspec spec{};
   spec.it_interval = ToTimespec(tick_period_);
   spec.it_value = spec.it_interval;
-  if (::timerfd_settime(timer_fd_.get(), 0, &spec, nullptr) != 0) return SystemError("timerfd_settime", errno);
+  if (::timerfd_settime(timer_fd_.get(), 0, &spec, nullptr) != 0)
+    return SystemError("timerfd_settime", errno);
   return OkStatus();
 }
 
@@ -144,7 +149,8 @@ Status NodeDaemon::Init() {
   if (Status s = sink_.Init(); !s.ok()) return std::move(s).error().WithContext("spool");
   const StorageState storage = sink_.CheckStorage();
   if (!storage.path_exists) {
-    return Error(Errc::kNotFound, "storage.path " + config_.storage.path + " does not exist (mount point missing?)");
+    return Error(Errc::kNotFound,
+                 "storage.path " + config_.storage.path + " does not exist (mount point missing?)");
   }
   if (storage.marker_present && !storage.writable) {
     return Error(Errc::kUnavailable, "storage.path " + config_.storage.path + " is not writable");
@@ -170,14 +176,16 @@ Status NodeDaemon::Init() {
 
   if (Status s = camera_->Start(); !s.ok()) return std::move(s).error().WithContext("camera start");
   spdlog::info("camrig-node {} camera {} on {}: camera {}, trigger {}, mode {}, storage {}, spool {}",
-               CamrigVersion(), config_.camera_id, config_.host, camera_->Describe(), edges_source_->Describe(),
-               CaptureModeName(config_.capture.mode), config_.storage.path, config_.spool.path);
+               CamrigVersion(), config_.camera_id, config_.host, camera_->Describe(),
+               edges_source_->Describe(), CaptureModeName(config_.capture.mode), config_.storage.path,
+               config_.spool.path);
   state_ = State::kReady;
   return OkStatus();
 }
 
 Status NodeDaemon::Run() {
-  if (state_ != State::kReady) return Error(Errc::kWrongState, "Run() in state " + std::string(StateName(state_)));
+  if (state_ != State::kReady)
+    return Error(Errc::kWrongState, "Run() in state " + std::string(StateName(state_)));
   state_ = State::kRunning;
 
   enum { kSignal, kTimer, kControl, kCompletion, kEdge, kCamera, kCount };
@@ -268,7 +276,8 @@ Status NodeDaemon::ReadEdges() {
     const bool filtered = config_.capture.mode != CaptureMode::kGate || edge.edge == Edge::kRising;
     if (filtered && !lockout_->Accept(edge)) {
       counters_.locked_out.fetch_add(1);
-      spdlog::debug("trigger: edge {} within the {} ms lockout: ignored", edge.sequence, config_.trigger.lockout_ms);
+      spdlog::debug("trigger: edge {} within the {} ms lockout: ignored", edge.sequence,
+                    config_.trigger.lockout_ms);
       continue;
     }
     const auto outcome = selector_.OnEdge(edge, &decisions_);
@@ -285,15 +294,17 @@ Status NodeDaemon::ReadEdges() {
 
 Status NodeDaemon::ReadFrames() {
   frame_batch_.clear();
-  if (Status s = camera_->DequeueFrames(&frame_batch_); !s.ok()) return std::move(s).error().WithContext("camera");
+  if (Status s = camera_->DequeueFrames(&frame_batch_); !s.ok())
+    return std::move(s).error().WithContext("camera");
   for (const Frame& frame : frame_batch_) {
     const FrameMetadata& m = frame.metadata;
     if (have_frame_sequence_ && m.sequence > last_frame_sequence_ + 1) {
       counters_.sensor_drops.fetch_add(m.sequence - last_frame_sequence_ - 1);
     }
     if (have_frame_sequence_ && m.sensor_timestamp > last_frame_timestamp_) {
-      const double interval = static_cast<double>(m.sensor_timestamp - last_frame_timestamp_) /
-                              static_cast<double>(std::max<std::uint64_t>(1, m.sequence - last_frame_sequence_));
+      const double interval =
+          static_cast<double>(m.sensor_timestamp - last_frame_timestamp_) /
+          static_cast<double>(std::max<std::uint64_t>(1, m.sequence - last_frame_sequence_));
       frame_interval_ns_ = frame_interval_ns_ == 0 ? interval : 0.9 * frame_interval_ns_ + 0.1 * interval;
     }
     have_frame_sequence_ = true;
@@ -325,7 +336,8 @@ void NodeDaemon::HandleDecisions() {
         FinishTrigger(d.trigger_index);
         break;
       case FrameDecision::Kind::kTriggerDone:
-        if (d.cut) spdlog::warn("trigger {}: cut by shutdown after {} frames", d.trigger_index, d.frames_saved);
+        if (d.cut)
+          spdlog::warn("trigger {}: cut by shutdown after {} frames", d.trigger_index, d.frames_saved);
         FinishTrigger(d.trigger_index);
         break;
     }
@@ -337,8 +349,8 @@ void NodeDaemon::KeepFrame(const FrameDecision& d) {
   const cv::Mat* image = ring_.Find(d.frame.sequence);
   if (image == nullptr) {
     counters_.dropped.fetch_add(1);
-    spdlog::error("trigger {}: DROPPED frame {}: no longer held (raise capture.history_frames)", d.trigger_index,
-                  d.frame.sequence);
+    spdlog::error("trigger {}: DROPPED frame {}: no longer held (raise capture.history_frames)",
+                  d.trigger_index, d.frame.sequence);
     return;
   }
   FrameRecord r;
@@ -356,9 +368,11 @@ void NodeDaemon::KeepFrame(const FrameDecision& d) {
   const Nanos realtime_offset = RealtimeNow() - MonotonicNow();
   r.edge_realtime = d.edge.timestamp + realtime_offset;
   r.sensor_realtime = d.frame.sensor_timestamp + realtime_offset;
-  auto stem = RenderTemplate(config_.storage.name_template,
-                             {{"camera", config_.camera_id}, {"session", session_}, {"host", config_.host},
-                              {"frame", r.frame_index}, {"trigger", r.trigger_index}});
+  auto stem = RenderTemplate(config_.storage.name_template, {{"camera", config_.camera_id},
+                                                             {"session", session_},
+                                                             {"host", config_.host},
+                                                             {"frame", r.frame_index},
+                                                             {"trigger", r.trigger_index}});
   if (!stem.ok()) {  // validated with the config; kept as a guard, never a crash
     counters_.dropped.fetch_add(1);
     spdlog::error("DROPPED frame: {}", stem.error().message());
@@ -405,7 +419,8 @@ void NodeDaemon::HandleCompletions() {
 void NodeDaemon::Housekeeping() {
   const Nanos now = MonotonicNow();
   ++ticks_;
-  const auto ticks_per_check = static_cast<std::uint64_t>(std::max<Nanos>(1, kStorageCheckPeriod / tick_period_));
+  const auto ticks_per_check =
+      static_cast<std::uint64_t>(std::max<Nanos>(1, kStorageCheckPeriod / tick_period_));
   if (ticks_ % ticks_per_check == 0) {
     sink_.CheckStorage();
     if (sink_.storage_available() && !sink_.spool_empty()) writers_.RequestDrain();
@@ -528,9 +543,14 @@ nlohmann::json NodeDaemon::StatusJson() {
           {"session", session_},
           {"mode", CaptureModeName(config_.capture.mode)},
           {"storage",
-           {{"path", config_.storage.path}, {"marker_present", storage.marker_present}, {"writable", storage.writable}}},
-          {"spool", {{"path", config_.spool.path}, {"files", spool.files}, {"bytes", spool.bytes},
-                     {"limit_bytes", spool.limit_bytes}}},
+           {{"path", config_.storage.path},
+            {"marker_present", storage.marker_present},
+            {"writable", storage.writable}}},
+          {"spool",
+           {{"path", config_.spool.path},
+            {"files", spool.files},
+            {"bytes", spool.bytes},
+            {"limit_bytes", spool.limit_bytes}}},
           {"counters", CountersToJson(counters_.Snapshot())},
           {"queue_depth", writers_.queue_depth()},
           {"trigger_level", level},
@@ -544,10 +564,11 @@ nlohmann::json NodeDaemon::StatusJson() {
 
 std::string NodeDaemon::StatusLine() const {
   const CounterValues c = counters_.Snapshot();
-  return "session " + session_ + ": triggers " + std::to_string(c.triggers) + ", saved " + std::to_string(c.saved) +
-         ", spooled " + std::to_string(c.spooled) + ", dropped " + std::to_string(c.dropped) + ", locked_out " +
-         std::to_string(c.locked_out) + ", missed_edges " + std::to_string(c.missed_edges) + ", failed_triggers " +
-         std::to_string(c.failed_triggers) + ", sensor_drops " + std::to_string(c.sensor_drops);
+  return "session " + session_ + ": triggers " + std::to_string(c.triggers) + ", saved " +
+         std::to_string(c.saved) + ", spooled " + std::to_string(c.spooled) + ", dropped " +
+         std::to_string(c.dropped) + ", locked_out " + std::to_string(c.locked_out) + ", missed_edges " +
+         std::to_string(c.missed_edges) + ", failed_triggers " + std::to_string(c.failed_triggers) +
+         ", sensor_drops " + std::to_string(c.sensor_drops);
 }
 
 }  // namespace camrig

@@ -9,7 +9,9 @@ namespace camrig {
 
 WriterPool::WriterPool(const WriterOptions& options, FrameSink* sink) : options_(options), sink_(sink) {}
 
-WriterPool::~WriterPool() { Finish(); }
+WriterPool::~WriterPool() {
+  Finish();
+}
 
 Status WriterPool::Start() {
   completion_fd_.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
@@ -79,7 +81,8 @@ void WriterPool::Complete(const WriteCompletion& completion) {
 void WriterPool::Run() {
   std::unique_lock lock(mutex_);
   for (;;) {
-    wake_.wait(lock, [this] { return stopping_ || !frames_.empty() || !manifests_.empty() || drain_requested_; });
+    wake_.wait(lock,
+               [this] { return stopping_ || !frames_.empty() || !manifests_.empty() || drain_requested_; });
     if (!frames_.empty()) {
       FrameJob job = std::move(frames_.front());
       frames_.pop_front();
@@ -89,8 +92,8 @@ void WriterPool::Run() {
       auto encoded = EncodeImage(job.record.image, options_.format, options_.png_compression);
       if (!encoded.ok()) {
         sink_->CountDropped();
-        spdlog::error("writer: DROPPED frame {} of session {}: {}", job.record.frame_index, job.record.session,
-                      encoded.error().message());
+        spdlog::error("writer: DROPPED frame {} of session {}: {}", job.record.frame_index,
+                      job.record.session, encoded.error().message());
       } else {
         bool spooled = false;
         // WriteFrame counts and logs its own failures.

@@ -290,8 +290,8 @@ class FakeOutputLine final : public OutputLine {
   }
 
  private:
-  // One sendmmsg for all subscribers: a single system call, so that waking the first subscriber does
-  // not get the master preempted before it has woken the others.
+  // One sendmmsg for all subscribers rather than a sendto each. The directory is listed on every edge:
+  // a node that subscribed a moment ago gets the next edge.
   Status SendToSubscribers(const WireEdge& wire) {
     addresses_.clear();
     CAMRIG_RETURN_IF_ERROR(ForEachSubscriber(paths_.dir, [&](const std::string& path) {

@@ -1,7 +1,5 @@
 #include "gpio/gpio.h"
 
-#include <algorithm>
-
 #include "gpio/fake_bus.h"
 #include "gpio/gpiod_backend.h"
 

@@ -27,11 +27,6 @@ bool DisplacementField::IsIdentity() const {
   return no_band && velocity_.isZero(0) && offset_.isZero(0);
 }
 
-double DisplacementField::Ramp(double n_coordinate) const {
-  const double half = 0.5 * band_->width_mm;
-  return std::clamp((n_coordinate + half) / band_->width_mm, 0.0, 1.0);
-}
-
 Eigen::Vector2d DisplacementField::DisplacementAt(const Eigen::Vector2d& reference_mm, double t_s) const {
   const Eigen::Vector2d translation = Translation(t_s);
   Eigen::Vector2d u = translation;
@@ -40,17 +35,6 @@ Eigen::Vector2d DisplacementField::DisplacementAt(const Eigen::Vector2d& referen
     u += (band_->slip_mm + band_->slip_mm_per_s * t_s) * Ramp(n) * band_direction_;
   }
   return u;
-}
-
-Eigen::Vector2d DisplacementField::ReferenceOf(const Eigen::Vector2d& current_mm, double t_s) const {
-  // X = X0 + T + s * ramp(n.(X0 + T - p)) * d, and n.d = 0, so n.(X0 + T) = n.X.
-  const Eigen::Vector2d translation = Translation(t_s);
-  Eigen::Vector2d reference = current_mm - translation;
-  if (band_) {
-    const double n = band_normal_.dot(current_mm - band_->point_mm);
-    reference -= (band_->slip_mm + band_->slip_mm_per_s * t_s) * Ramp(n) * band_direction_;
-  }
-  return reference;
 }
 
 }  // namespace camrig

@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <optional>
 
 namespace camrig {
@@ -45,12 +46,24 @@ class DisplacementField {
   Eigen::Vector2d CurrentOf(const Eigen::Vector2d& reference_mm, double t_s) const {
     return reference_mm + DisplacementAt(reference_mm, t_s);
   }
-  // The exact inverse: the reference position X0 of the material at X at time t.
-  Eigen::Vector2d ReferenceOf(const Eigen::Vector2d& current_mm, double t_s) const;
+  // The exact inverse: the reference position X0 of the material at X at time t. Inline: the streaming
+  // renderer calls it for every pixel of every frame.
+  Eigen::Vector2d ReferenceOf(const Eigen::Vector2d& current_mm, double t_s) const {
+    // X = X0 + T + s * ramp(n.(X0 + T - p)) * d, and n.d = 0, so n.(X0 + T) = n.X.
+    Eigen::Vector2d reference = current_mm - Translation(t_s);
+    if (band_) {
+      const double n = band_normal_.dot(current_mm - band_->point_mm);
+      reference -= (band_->slip_mm + band_->slip_mm_per_s * t_s) * Ramp(n) * band_direction_;
+    }
+    return reference;
+  }
 
  private:
   Eigen::Vector2d Translation(double t_s) const { return offset_ + velocity_ * t_s; }
-  double Ramp(double n_coordinate) const;
+  double Ramp(double n_coordinate) const {
+    const double half = 0.5 * band_->width_mm;
+    return std::clamp((n_coordinate + half) / band_->width_mm, 0.0, 1.0);
+  }
 
   Eigen::Vector2d velocity_ = Eigen::Vector2d::Zero();
   Eigen::Vector2d offset_ = Eigen::Vector2d::Zero();

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "render/exact_renderer.h"
@@ -13,7 +14,7 @@
 namespace camrig {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 }  // namespace
 
@@ -52,13 +53,13 @@ Expected<std::unique_ptr<StreamingRenderer>> StreamingRenderer::Create(const Cam
     return r;
   }
 
-  r->plane_xy_.create(camera.height, camera.width, CV_64FC2);
+  r->plane_xy_.create(camera.height, camera.width, CV_32FC2);
   cv::parallel_for_(cv::Range(0, camera.height), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
-      auto* row = r->plane_xy_.ptr<cv::Vec2d>(v);
+      auto* row = r->plane_xy_.ptr<cv::Vec2f>(v);
       for (int u = 0; u < camera.width; ++u) {
         const auto xy = PixelToWorldPlane(camera, cam_from_world, {u, v});
-        row[u] = xy ? cv::Vec2d(xy->x(), xy->y()) : cv::Vec2d(kNaN, kNaN);
+        row[u] = xy ? cv::Vec2f(static_cast<float>(xy->x()), static_cast<float>(xy->y())) : cv::Vec2f(kNaN, kNaN);
       }
     }
   });
@@ -72,9 +73,9 @@ Status StreamingRenderer::BuildRaster() {
   const int step_u = std::max(1, camera_.width / 32), step_v = std::max(1, camera_.height / 32);
   for (int v = 0; v + 1 < camera_.height; v += step_v) {
     for (int u = 0; u + 1 < camera_.width; u += step_u) {
-      const cv::Vec2d p = plane_xy_.at<cv::Vec2d>(v, u);
-      const cv::Vec2d pu = plane_xy_.at<cv::Vec2d>(v, u + 1);
-      const cv::Vec2d pv = plane_xy_.at<cv::Vec2d>(v + 1, u);
+      const cv::Vec2d p = plane_xy_.at<cv::Vec2f>(v, u);
+      const cv::Vec2d pu = plane_xy_.at<cv::Vec2f>(v, u + 1);
+      const cv::Vec2d pv = plane_xy_.at<cv::Vec2f>(v + 1, u);
       const double area = std::abs((pu[0] - p[0]) * (pv[1] - p[1]) - (pu[1] - p[1]) * (pv[0] - p[0]));
       if (std::isfinite(area) && area > 0) footprint = std::min(footprint, std::sqrt(area));
     }
@@ -124,7 +125,7 @@ void StreamingRenderer::RenderIrradianceRows(double t_s, int row_begin, int row_
   const double inv_texel = 1.0 / texel_mm_;
   const int cols = raster_.cols, rows = raster_.rows;
   for (int v = row_begin; v < row_end; ++v) {
-    const auto* xy = plane_xy_.ptr<cv::Vec2d>(v);
+    const auto* xy = plane_xy_.ptr<cv::Vec2f>(v);
     float* out = irradiance->ptr<float>(v);
     for (int u = 0; u < camera_.width; ++u) {
       if (!std::isfinite(xy[u][0])) {
@@ -163,13 +164,17 @@ void StreamingRenderer::FinishRows(const cv::Mat& irradiance, std::uint64_t nois
       rng.fill(noise_row, cv::RNG::NORMAL, 0.0, options_.noise_sigma);
     }
     const float* in = irradiance.ptr<float>(v);
-    for (int u = 0; u < camera_.width; ++u) {
-      const float value = std::clamp(in[u] + noise[static_cast<std::size_t>(u)], 0.0f, 1.0f) * full_scale;
-      if (options_.bit_depth == 8) {
-        out->ptr<std::uint8_t>(v)[u] = static_cast<std::uint8_t>(cvRound(value));
-      } else {
-        out->ptr<std::uint16_t>(v)[u] = static_cast<std::uint16_t>(cvRound(value));
+    const auto quantise = [&](auto* row) {
+      using Pixel = std::remove_pointer_t<decltype(row)>;
+      for (int u = 0; u < camera_.width; ++u) {
+        const float value = std::clamp(in[u] + noise[static_cast<std::size_t>(u)], 0.0f, 1.0f) * full_scale;
+        row[u] = static_cast<Pixel>(cvRound(value));
       }
+    };
+    if (options_.bit_depth == 8) {
+      quantise(out->ptr<std::uint8_t>(v));
+    } else {
+      quantise(out->ptr<std::uint16_t>(v));
     }
   }
 }

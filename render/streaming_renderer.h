@@ -10,7 +10,7 @@
 // the image, not each pixel's own (perspective and distortion change it by a few per cent across a
 // near-frontal view); the footprint is not deformed by the motion (strain << 1 in a test); bilinear
 // raster sampling adds a tent blur of one texel (half a pixel at the default 2 texels/footprint).
-// Dot positions stay exact, so a dot's image centroid is unbiased; the exact renderer remains the
+// Plane points are stored as float (1e-4 px at 300 mm). Dot positions stay exact, so a dot's image centroid is unbiased; the exact renderer remains the
 // truth path for sub-0.01 px work (calibration).
 #pragma once
 
@@ -62,7 +62,7 @@ class StreamingRenderer {
   Rigid3d cam_from_world_;
   std::shared_ptr<const PlaneTexture> texture_;
   StreamingOptions options_;
-  cv::Mat plane_xy_;           // CV_64FC2: the plane point of each pixel centre (NaN where none)
+  cv::Mat plane_xy_;           // CV_32FC2: the plane point of each pixel centre (NaN where none)
   cv::Mat static_irradiance_;  // CV_32FC1, static textures only
   cv::Mat raster_;             // CV_32FC1, moving textures: reference texture, pre-filtered
   double raster_x0_ = 0, raster_y0_ = 0, texel_mm_ = 0;

@@ -3,7 +3,11 @@
 // down, verify failed), 2 bad input (config, flags).
 #pragma once
 
+// CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <CLI/CLI.hpp>
+#pragma GCC diagnostic pop
 
 namespace camrig::trigger {
 

@@ -1,6 +1,5 @@
 // camrig: the master CLI of a camrig rig (trigger line, sessions, node status, verification, demo).
 // Exit codes: 0 ok, 1 failure, 2 bad config or flags.
-#include <CLI/CLI.hpp>
 #include <csignal>
 
 #include "trigger/cli.h"

@@ -190,8 +190,10 @@ TEST(FrameSelector, GateBounceOnCloseIsIgnoredAndRisingWhileOpenToo) {
   std::vector<FrameDecision> d;
   const Nanos open = kT0 - 5 * kNanosPerMilli;
   s.OnEdge(EdgeAt(open, 1, Edge::kRising), &d);
-  EXPECT_EQ(s.OnEdge(EdgeAt(open + 2 * kNanosPerMilli, 2, Edge::kFalling), &d), FrameSelector::EdgeOutcome::kBounce);
-  EXPECT_EQ(s.OnEdge(EdgeAt(open + 3 * kNanosPerMilli, 3, Edge::kRising), &d), FrameSelector::EdgeOutcome::kIgnored);
+  EXPECT_EQ(s.OnEdge(EdgeAt(open + 2 * kNanosPerMilli, 2, Edge::kFalling), &d),
+            FrameSelector::EdgeOutcome::kBounce);
+  EXPECT_EQ(s.OnEdge(EdgeAt(open + 3 * kNanosPerMilli, 3, Edge::kRising), &d),
+            FrameSelector::EdgeOutcome::kIgnored);
   EXPECT_TRUE(s.gate_open());
   s.OnFrame(FrameAt(0), &d);
   s.OnFrame(FrameAt(1), &d);

@@ -43,10 +43,11 @@ TEST_P(EncodeRoundTrip, DecodesToIdenticalPixels) {
   EXPECT_EQ(cv::norm(decoded, image, cv::NORM_INF), 0.0);
 }
 
-INSTANTIATE_TEST_SUITE_P(Formats, EncodeRoundTrip,
-                         ::testing::Values(Case{ImageFormat::kPng, CV_8UC1}, Case{ImageFormat::kPng, CV_16UC1},
-                                           Case{ImageFormat::kTiff, CV_8UC1}, Case{ImageFormat::kTiff, CV_16UC1},
-                                           Case{ImageFormat::kPgm, CV_8UC1}, Case{ImageFormat::kPgm, CV_16UC1}));
+INSTANTIATE_TEST_SUITE_P(
+    Formats, EncodeRoundTrip,
+    ::testing::Values(Case{ImageFormat::kPng, CV_8UC1}, Case{ImageFormat::kPng, CV_16UC1},
+                      Case{ImageFormat::kTiff, CV_8UC1}, Case{ImageFormat::kTiff, CV_16UC1},
+                      Case{ImageFormat::kPgm, CV_8UC1}, Case{ImageFormat::kPgm, CV_16UC1}));
 
 TEST(EncodePgm, HeaderAndBigEndianSamples) {
   cv::Mat image(1, 2, CV_16UC1);
@@ -110,7 +111,8 @@ TEST(Sidecar, CarriesTheContractFields) {
   EXPECT_EQ(j["spooled"], true);
   EXPECT_EQ(j["counters"]["triggers"], 3);
   EXPECT_EQ(j["counters"]["saved"], 6);
-  for (const char* key : {"spooled", "dropped", "locked_out", "missed_edges", "failed_triggers", "sensor_drops"}) {
+  for (const char* key :
+       {"spooled", "dropped", "locked_out", "missed_edges", "failed_triggers", "sensor_drops"}) {
     EXPECT_TRUE(j["counters"].contains(key)) << key;
   }
 }

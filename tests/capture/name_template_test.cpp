@@ -6,8 +6,9 @@ namespace camrig {
 namespace {
 
 TEST(NameTemplate, PadsNumbersAndInsertsText) {
-  auto name = RenderTemplate("{camera}_{frame:06}_t{trigger}",
-                             {{"camera", std::string("cam0")}, {"frame", std::uint64_t{42}}, {"trigger", std::uint64_t{7}}});
+  auto name = RenderTemplate(
+      "{camera}_{frame:06}_t{trigger}",
+      {{"camera", std::string("cam0")}, {"frame", std::uint64_t{42}}, {"trigger", std::uint64_t{7}}});
   ASSERT_TRUE(name.ok()) << name.error().message();
   EXPECT_EQ(*name, "cam0_000042_t7");
 }

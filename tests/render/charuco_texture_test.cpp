@@ -48,7 +48,7 @@ TEST(CharucoTexture, RenderedCornersAtProjectedTruth) {
   const CharucoBoard board = Board();
   const CharucoTexture texture(board, 20);
   const CameraIntrinsics cam = Camera();
-  const Rigid3d pose = getenv("FRONTAL") ? LookAtPlane({70, 50, 280}, {70, 50, 0}) : LookAtPlane({40, 20, 280}, {70, 50, 0});
+  const Rigid3d pose = LookAtPlane({40, 20, 280}, {70, 50, 0});
   const auto corners = ProjectBoardCorners(board, cam, pose, 10);
   ASSERT_EQ(static_cast<int>(corners.size()), board.num_corners());  // the whole board is in view
   for (std::size_t i = 1; i < corners.size(); ++i) EXPECT_GT(corners[i].id, corners[i - 1].id);
@@ -75,9 +75,12 @@ TEST(CharucoTexture, RenderedCornersAtProjectedTruth) {
   }
   std::printf("charuco: %zu corners, cornerSubPix error mean %.4f px, worst %.4f px\n", corners.size(),
               sum / corners.size(), worst);
-  // cornerSubPix itself is good to a few hundredths of a pixel on a clean saddle.
-  EXPECT_LT(sum / corners.size(), 0.03);
-  EXPECT_LT(worst, 0.08);
+  // A consistency check of board layout, corner ids and projection (a half-pixel convention error or a
+  // flipped axis would be >= 0.5 px off). cornerSubPix has its own sub-pixel-phase bias of ~0.05 px
+  // (measured here even frontal without distortion), so this cannot show 0.01 px: the straight-edge and
+  // area-centroid tests in exact_renderer_test.cpp do.
+  EXPECT_LT(sum / corners.size(), 0.07);
+  EXPECT_LT(worst, 0.12);
 }
 
 }  // namespace

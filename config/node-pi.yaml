@@ -1,0 +1,53 @@
+# camrig-node config for a real Raspberry Pi node: libcamera camera, trigger on a GPIO pin (libgpiod),
+# frames to the NFS/SMB share mounted at /mnt/camrig. Installed as /etc/camrig/node.yaml; the systemd
+# unit runs: camrig-node --config /etc/camrig/node.yaml
+# Check the node before an experiment:  camrig-node --config /etc/camrig/node.yaml --check-config
+
+camera_id: cam0             # change per node: cam0, cam1, ... (folder and file names)
+# host: defaults to the hostname
+
+camera:
+  backend: libcamera
+  id: ""                    # empty: the first camera; or a libcamera id / model name (imx219, imx477)
+  width: 1640               # IMX219 2x2 binned full field of view
+  height: 1232
+  frame_rate: 10
+  exposure_us: 5000         # fixed exposure and gain: constant brightness for DIC
+  analogue_gain: 1.0
+  lens_position: -1         # dioptres for autofocus modules (Camera Module 3); -1 leaves it
+
+trigger:
+  backend: gpiod
+  chip: ""                  # empty: search all chips (gpiochip4 / pinctrl-rp1 on a Pi 5, gpiochip0 on a Pi 4)
+  line: GPIO17              # pin 11 on the 40-way header; wired to the junction box
+  edge: rising
+  bias: pull-down           # the relay closes the line to 3.3 V
+  active_low: false
+  lockout_ms: 20            # relay contact bounce
+
+capture:
+  mode: still
+  burst_frames: 5
+  max_frame_wait_ms: 1000
+  queue_frames: 16          # ~2 MB per 8-bit frame at 1640x1232
+  writer_threads: 2
+  history_frames: 4
+
+storage:
+  path: /mnt/camrig
+  marker: .camrig-storage   # create it once on the share: touch /mnt/camrig/.camrig-storage
+  format: png
+  png_compression: 1
+  name_template: "{camera}_{frame:06}"
+
+spool:
+  path: /var/spool/camrig   # on the SD card
+  limit_mb: 2048
+
+control:
+  listen: 0.0.0.0:8470
+
+session:
+  default_name: "unarmed-{date}"
+
+log_level: info

@@ -1,0 +1,234 @@
+// Intrinsic calibration against rendered truth: 48 views with distortion and 0.4 % noise give f within 0.1 %
+// and cx, cy within 0.25 px; the predicted standard deviations match the scatter over repeated noisy renders;
+// too few views and unreadable images are handled.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+
+#include "board/charuco_board.h"
+#include "calib/intrinsics.h"
+#include "render/charuco_texture.h"
+#include "render/exact_renderer.h"
+
+namespace camrig::calib {
+namespace {
+
+CharucoBoard IntrinsicsBoard() {
+  CharucoBoardSpec spec;
+  spec.squares_x = 11;
+  spec.squares_y = 9;
+  spec.square_mm = 15;
+  spec.marker_mm = 10.5;
+  auto board = CharucoBoard::Create(spec);
+  EXPECT_TRUE(board.ok());
+  return *board;
+}
+
+CameraIntrinsics TruthCamera() {
+  CameraIntrinsics camera;
+  camera.width = 640;
+  camera.height = 480;
+  camera.fx = 604.5;
+  camera.fy = 603.1;
+  camera.cx = 324.7;
+  camera.cy = 233.9;
+  camera.distortion = {-0.15, 0.11, 0.0009, -0.0007, -0.03};
+  return camera;
+}
+
+// Varied poses: tilts up to ~40° in every direction, rolls up to ±30°, the board pushed towards every part
+// of the image (so corners reach the image corners), at least 24 corners in view.
+std::vector<Rigid3d> VariedPoses(int count, std::uint32_t seed) {
+  const CharucoBoard board = IntrinsicsBoard();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  const Eigen::Vector3d centre(board.width_mm() / 2, board.height_mm() / 2, 0);
+  std::vector<Rigid3d> poses;
+  while (static_cast<int>(poses.size()) < count) {
+    const double tilt = 0.7 * std::abs(unit(rng));
+    const double azimuth = M_PI * unit(rng);
+    const double distance = 230 + 70 * unit(rng);
+    const Eigen::Vector3d look_at = centre + Eigen::Vector3d(40 * unit(rng), 30 * unit(rng), 0);
+    const Eigen::Vector3d position =
+        look_at + distance * Eigen::Vector3d(std::sin(tilt) * std::cos(azimuth), std::sin(tilt) * std::sin(azimuth),
+                                             std::cos(tilt));
+    Rigid3d turn;  // roll about the optical axis and a pan/tilt that moves the board across the image
+    turn.rotation = (Eigen::AngleAxisd(0.5 * unit(rng), Eigen::Vector3d::UnitZ()) *
+                     Eigen::AngleAxisd(0.2 * unit(rng), Eigen::Vector3d::UnitX()) *
+                     Eigen::AngleAxisd(0.25 * unit(rng), Eigen::Vector3d::UnitY()))
+                        .toRotationMatrix();
+    const Rigid3d pose = turn * LookAtPlane(position, look_at);
+    if (ProjectBoardCorners(board, TruthCamera(), pose, 4.0).size() < 24) continue;
+    poses.push_back(pose);
+  }
+  return poses;
+}
+
+cv::Mat Irradiance(const Rigid3d& pose) {
+  static const CharucoTexture texture(IntrinsicsBoard(), 12.0);
+  RenderOptions options;
+  options.supersample = 4;
+  options.background = 0.45f;
+  auto irradiance = RenderIrradiance(TruthCamera(), pose, texture, 0.0, options);
+  EXPECT_TRUE(irradiance.ok()) << irradiance.error().message();
+  return *irradiance;
+}
+
+cv::Mat Finish(const cv::Mat& irradiance, double noise, std::uint64_t seed) {
+  RenderOptions options;
+  options.noise_sigma = noise;
+  options.seed = seed;
+  auto image = FinishImage(irradiance, options);
+  EXPECT_TRUE(image.ok()) << image.error().message();
+  return *image;
+}
+
+ViewObservation Observe(const cv::Mat& image, const std::string& name) {
+  ViewObservation view;
+  view.source = name;
+  view.width = image.cols;
+  view.height = image.rows;
+  auto detection = DetectCharuco(image, IntrinsicsBoard());
+  if (detection.ok()) {
+    view.detection = *detection;
+  } else {
+    view.error = detection.error().message();
+  }
+  return view;
+}
+
+// 48 views at 0.4 % noise (the paper's), rendered once for the whole test binary.
+const std::vector<cv::Mat>& AccuracyImages() {
+  static const std::vector<cv::Mat> images = [] {
+    std::vector<cv::Mat> out;
+    std::uint64_t seed = 1;
+    for (const Rigid3d& pose : VariedPoses(48, 7)) out.push_back(Finish(Irradiance(pose), 0.004, seed++));
+    return out;
+  }();
+  return images;
+}
+
+IntrinsicsOptions QuietOptions() {
+  IntrinsicsOptions options;
+  options.progress = false;
+  return options;
+}
+
+TEST(IntrinsicsAccuracy, FortyEightViewsFocalWithin0p1PercentPrincipalPointWithinQuarterPixel) {
+  std::vector<ViewObservation> views;
+  for (std::size_t i = 0; i < AccuracyImages().size(); ++i) {
+    views.push_back(Observe(AccuracyImages()[i], "view" + std::to_string(i)));
+  }
+  auto result = CalibrateIntrinsics(views, IntrinsicsBoard(), QuietOptions());
+  ASSERT_TRUE(result.ok()) << result.error().message();
+  const CameraIntrinsics truth = TruthCamera();
+  const CameraIntrinsics& got = result->calibration.intrinsics;
+  const auto& sd = result->calibration.stddev;
+  std::printf("views %d, corners %d (rejected %d), RMS %.4f px (OpenCV first estimate %.4f px)\n",
+              result->calibration.views_used, result->calibration.corners_used, result->corners_rejected,
+              result->calibration.rms_px, result->opencv_rms_px);
+  std::printf("fx %.4f (truth %.4f, err %.4f %%, sd %.4f)  fy %.4f (truth %.4f, err %.4f %%, sd %.4f)\n", got.fx,
+              truth.fx, 100 * (got.fx - truth.fx) / truth.fx, sd.at("fx"), got.fy, truth.fy,
+              100 * (got.fy - truth.fy) / truth.fy, sd.at("fy"));
+  std::printf("cx %.4f (truth %.4f, err %.4f px, sd %.4f)  cy %.4f (truth %.4f, err %.4f px, sd %.4f)\n", got.cx,
+              truth.cx, got.cx - truth.cx, sd.at("cx"), got.cy, truth.cy, got.cy - truth.cy, sd.at("cy"));
+  for (std::size_t i = 0; i < 5; ++i) {
+    std::printf("%s %.6f (truth %.6f, sd %.6f)\n", IntrinsicParameterNames()[4 + i], got.distortion[i],
+                truth.distortion[i], sd.at(IntrinsicParameterNames()[4 + i]));
+  }
+  std::printf("OpenCV's own sd: fx %.4f fy %.4f cx %.4f cy %.4f (ratio to ours fx %.2f)\n",
+              result->opencv_stddev.at("fx"), result->opencv_stddev.at("fy"), result->opencv_stddev.at("cx"),
+              result->opencv_stddev.at("cy"), result->opencv_stddev.at("fx") / sd.at("fx"));
+  EXPECT_EQ(result->calibration.views_used, 48);
+  EXPECT_LT(std::abs(got.fx - truth.fx) / truth.fx, 1e-3);
+  EXPECT_LT(std::abs(got.fy - truth.fy) / truth.fy, 1e-3);
+  EXPECT_LT(std::abs(got.cx - truth.cx), 0.25);
+  EXPECT_LT(std::abs(got.cy - truth.cy), 0.25);
+  EXPECT_LT(result->calibration.rms_px, 0.1);
+  // Fewer than the paper's 50 views: warned.
+  ASSERT_FALSE(result->warnings.empty());
+  EXPECT_NE(result->warnings[0].find("50"), std::string::npos);
+}
+
+TEST(IntrinsicsUncertainty, PredictedStddevMatchesScatterOverRepeatedNoisyRenders) {
+  // Same 20 poses, new noise each repetition (2 % noise so that noise, not the renderer's deterministic
+  // residual, dominates the corner error, as the covariance assumes).
+  constexpr int kRepetitions = 20;
+  std::vector<cv::Mat> irradiance;
+  for (const Rigid3d& pose : VariedPoses(20, 99)) irradiance.push_back(Irradiance(pose));
+  const char* names[] = {"fx", "fy", "cx", "cy", "k1"};
+  std::map<std::string, std::vector<double>> estimates, predicted;
+  for (int rep = 0; rep < kRepetitions; ++rep) {
+    std::vector<ViewObservation> views;
+    for (std::size_t i = 0; i < irradiance.size(); ++i) {
+      views.push_back(Observe(Finish(irradiance[i], 0.02, 1000 + 100 * static_cast<std::uint64_t>(rep) + i), "v"));
+    }
+    auto result = CalibrateIntrinsics(views, IntrinsicsBoard(), QuietOptions());
+    ASSERT_TRUE(result.ok()) << result.error().message();
+    const CameraIntrinsics& c = result->calibration.intrinsics;
+    const double values[] = {c.fx, c.fy, c.cx, c.cy, c.distortion[0]};
+    for (int p = 0; p < 5; ++p) {
+      estimates[names[p]].push_back(values[p]);
+      predicted[names[p]].push_back(result->calibration.stddev.at(names[p]));
+    }
+  }
+  for (const char* name : names) {
+    const auto& x = estimates[name];
+    double mean = 0, var = 0, mean_predicted = 0;
+    for (double v : x) mean += v / x.size();
+    for (double v : x) var += (v - mean) * (v - mean) / (x.size() - 1);
+    for (double v : predicted[name]) mean_predicted += v / x.size();
+    const double ratio = mean_predicted / std::sqrt(var);
+    std::printf("%s: predicted sd %.5g, scatter sd %.5g over %d renders, ratio %.3f\n", name, mean_predicted,
+                std::sqrt(var), kRepetitions, ratio);
+    EXPECT_GT(ratio, 0.7) << name;
+    EXPECT_LT(ratio, 1.4) << name;
+  }
+}
+
+TEST(IntrinsicsInput, TooFewViewsIsAnError) {
+  std::vector<ViewObservation> views;
+  for (int i = 0; i < 3; ++i) views.push_back(Observe(AccuracyImages()[static_cast<std::size_t>(i)], "v"));
+  auto result = CalibrateIntrinsics(views, IntrinsicsBoard(), QuietOptions());
+  ASSERT_FALSE(result.ok());
+  EXPECT_NE(result.error().message().find("only 3 usable"), std::string::npos) << result.error().message();
+}
+
+TEST(IntrinsicsInput, UnreadableAndBoardlessImagesAreSkippedAndListed) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("camrig_intrinsics_files_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  for (int i = 0; i < 6; ++i) {
+    ASSERT_TRUE(cv::imwrite((dir / ("view" + std::to_string(i) + ".png")).string(),
+                            AccuracyImages()[static_cast<std::size_t>(i)]));
+  }
+  std::ofstream(dir / "broken.png") << "not a png";
+  ASSERT_TRUE(cv::imwrite((dir / "blank.png").string(), cv::Mat(480, 640, CV_8UC1, cv::Scalar(128))));
+  auto paths = ExpandImageInputs({dir.string(), (dir / "missing.png").string()});
+  ASSERT_TRUE(paths.ok());
+  EXPECT_EQ(paths->size(), 9u);
+  IntrinsicsOptions options = QuietOptions();
+  options.threads = 2;
+  const auto views = DetectViews(*paths, IntrinsicsBoard(), options);
+  auto result = CalibrateIntrinsics(views, IntrinsicsBoard(), options);
+  std::filesystem::remove_all(dir);
+  ASSERT_TRUE(result.ok()) << result.error().message();
+  EXPECT_EQ(result->calibration.views_used, 6);
+  std::map<std::string, std::string> skipped;
+  for (const auto& view : result->views) {
+    if (!view.used) skipped[std::filesystem::path(view.source).filename().string()] = view.skip_reason;
+  }
+  ASSERT_EQ(skipped.size(), 3u);
+  EXPECT_NE(skipped["broken.png"].find("unreadable"), std::string::npos) << skipped["broken.png"];
+  EXPECT_NE(skipped["missing.png"].find("no such file"), std::string::npos) << skipped["missing.png"];
+  EXPECT_NE(skipped["blank.png"].find("no DICT_5X5_100 markers"), std::string::npos) << skipped["blank.png"];
+}
+
+}  // namespace
+}  // namespace camrig::calib
