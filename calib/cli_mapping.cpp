@@ -1,5 +1,4 @@
-// camrig-calib pose | transform | merge: the window pose, pixels -> mm, and the
-// multi-camera merge.
+// camrig-calib pose | transform | merge: the window pose, pixels -> mm, and the multi-camera merge.
 #include <algorithm>
 #include <cstdio>
 #include <memory>
@@ -146,8 +145,8 @@ int RunTransform(const TransformArgs& args) {
                                 std::to_string(pose->image_height) + " but " + args.camera + " is for " +
                                 std::to_string(camera.width) + "x" + std::to_string(camera.height)));
   }
-  // The window the pose photo was taken through is the window the soil is seen
-  // through; flags may only add one when the pose photo had none.
+  // The window the pose photo was taken through is the window the soil is seen through; flags may only add
+  // one when the pose photo had none.
   std::optional<FlatWindow> window = pose->window;
   if (*cli_window) {
     if (window && (window->thickness_mm != (*cli_window)->thickness_mm ||

@@ -15,11 +15,9 @@
 namespace camrig::calib {
 namespace {
 
-// Board corner seen through the window: the residual is where the corner's
-// (undistorted) ray, traced through the slab, misses the corner on the board
-// plane, times the local pixels per mm, so it is in pixels like the pinhole
-// reprojection residual. Parameters: angle-axis[3], translation[3] of
-// cam_from_world.
+// Board corner seen through the window: the residual is where the corner's (undistorted) ray, traced through
+// the slab, misses the corner on the board plane, times the local pixels per mm, so it is in pixels like the
+// pinhole reprojection residual. Parameters: angle-axis[3], translation[3] of cam_from_world.
 struct WindowPlaneCost {
   WindowPlaneCost(const Eigen::Vector2d& ray_normalized, const Eigen::Vector2d& corner_xy, double px_per_mm,
                   const FlatWindow& window)
@@ -69,14 +67,12 @@ struct PoseSolve {
   double rms_px = 0;
 };
 
-// Refines pose6 = [angle-axis, translation] of cam_from_world over the
-// observations. With huber_px > 0 the loss is robust; otherwise plain least
-// squares and the covariance of the 6 parameters is computed.
+// Refines pose6 = [angle-axis, translation] of cam_from_world over the observations. With huber_px > 0 the
+// loss is robust; otherwise plain least squares and the covariance of the 6 parameters is computed.
 Expected<PoseSolve> SolvePose(const CameraIntrinsics& camera, const std::vector<Observation>& observations,
                               const std::optional<FlatWindow>& window, double huber_px, double* pose6) {
   ceres::Problem problem;
-  // The intrinsics are held constant: the pose photo refines only the 6 pose
-  // parameters.
+  // The intrinsics are held constant: the pose photo refines only the 6 pose parameters.
   double intrinsics[4] = {camera.fx, camera.fy, camera.cx, camera.cy};
   double distortion[5];
   std::copy(camera.distortion.begin(), camera.distortion.end(), distortion);
@@ -140,8 +136,7 @@ Expected<PoseSolve> SolvePose(const CameraIntrinsics& camera, const std::vector<
   if (!covariance.GetCovarianceMatrix({rotation, translation}, unscaled.data())) {
     return Error(Errc::kInternal, "pose covariance: cannot read the covariance matrix");
   }
-  // Ceres returns (JᵀJ)⁻¹; the residual variance per coordinate is estimated
-  // from the fit itself.
+  // Ceres returns (JᵀJ)⁻¹; the residual variance per coordinate is estimated from the fit itself.
   const double sigma_sq = sum_sq / (2 * n - 6);
   solve.covariance = unscaled * sigma_sq;
   return solve;
@@ -186,8 +181,7 @@ Expected<WindowPose> EstimateWindowPose(const CharucoBoard& board, const CameraI
     image_points.emplace_back(obs.pixel.x(), obs.pixel.y());
   }
 
-  // First estimate: OpenCV's planar PnP (IPPE) straight in the world frame (the
-  // board corners are at z = 0).
+  // First estimate: OpenCV's planar PnP (IPPE) straight in the world frame (the board corners are at z = 0).
   Eigen::Vector3d rvec0, tvec0;
   try {
     const cv::Matx33d k(camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);

@@ -29,18 +29,19 @@ std::string Join(const std::vector<std::string>& words) {
 
 Status ParseCameraSettings(const YamlNode& node, CameraSettings* out) {
   if (!node.IsMap()) return node.ErrorAt("", "expected a mapping");
-  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"backend", "id", "width", "height", "frame_rate", "exposure_us",
-                                              "analogue_gain", "colour_gains", "lens_position", "synthetic",
-                                              "libcamera", "v4l2"}));
+  CAMRIG_RETURN_IF_ERROR(
+      node.CheckKnownKeys({"backend", "id", "width", "height", "frame_rate", "exposure_us", "analogue_gain",
+                           "colour_gains", "lens_position", "synthetic", "libcamera", "v4l2"}));
   CameraSettings settings;
   // Every backend name is accepted here; whether this build has it is OpenCamera's question.
-  CAMRIG_RETURN_IF_ERROR(node.GetChoice("backend", {"synthetic", "libcamera", "v4l2"}, &settings.backend, false));
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetChoice("backend", {"synthetic", "libcamera", "v4l2"}, &settings.backend, false));
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("id", &settings.id));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("width", 16, 16384, &settings.width, false));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("height", 16, 16384, &settings.height, false));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("frame_rate", 1e-3, 1000.0, &settings.frame_rate, false));
-  CAMRIG_RETURN_IF_ERROR(
-      node.GetInRange("exposure_us", std::int64_t{1}, std::int64_t{60'000'000}, &settings.exposure_us, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("exposure_us", std::int64_t{1}, std::int64_t{60'000'000},
+                                         &settings.exposure_us, false));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("analogue_gain", 1.0, 64.0, &settings.analogue_gain, false));
   if (node.Has("colour_gains")) {
     CAMRIG_RETURN_IF_ERROR(node.Get("colour_gains", &settings.colour_gains));
@@ -70,9 +71,9 @@ Expected<std::unique_ptr<Camera>> OpenCamera(const CameraSettings& settings) {
 #ifdef CAMRIG_WITH_V4L2
   if (settings.backend == "v4l2") return OpenV4l2Camera(settings);
 #endif
-  return Error(Errc::kNotFound, "camera backend '" + settings.backend +
-                                    "' is not available in this build (available: " + Join(AvailableBackends()) +
-                                    ")");
+  return Error(Errc::kNotFound,
+               "camera backend '" + settings.backend +
+                   "' is not available in this build (available: " + Join(AvailableBackends()) + ")");
 }
 
 }  // namespace camrig

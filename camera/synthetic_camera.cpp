@@ -27,7 +27,8 @@ Status ParseSensorKeys(const YamlNode& section, SyntheticSensorConfig* sensor) {
       sensor->phase_ns = value;
     }
   }
-  CAMRIG_RETURN_IF_ERROR(section.GetInRange("jitter_ns", Nanos{0}, 10 * kNanosPerMilli, &sensor->jitter_ns, false));
+  CAMRIG_RETURN_IF_ERROR(
+      section.GetInRange("jitter_ns", Nanos{0}, 10 * kNanosPerMilli, &sensor->jitter_ns, false));
   CAMRIG_RETURN_IF_ERROR(
       section.GetInRange("line_time_ns", Nanos{100}, kNanosPerMilli, &sensor->line_time_ns, false));
   CAMRIG_RETURN_IF_ERROR(section.GetInRange("vblank_lines", 0, 100000, &sensor->vblank_lines, false));
@@ -38,12 +39,14 @@ Status ParseSensorKeys(const YamlNode& section, SyntheticSensorConfig* sensor) {
       sensor->epoch_ns.reset();
     } else {
       Nanos value = 0;
-      CAMRIG_RETURN_IF_ERROR(section.GetInRange("epoch_ns", Nanos{0}, std::numeric_limits<Nanos>::max(), &value, true));
+      CAMRIG_RETURN_IF_ERROR(
+          section.GetInRange("epoch_ns", Nanos{0}, std::numeric_limits<Nanos>::max(), &value, true));
       sensor->epoch_ns = value;
     }
   }
   std::int64_t seed = static_cast<std::int64_t>(sensor->seed);
-  CAMRIG_RETURN_IF_ERROR(section.GetInRange("seed", std::int64_t{0}, std::numeric_limits<std::int64_t>::max(), &seed, false));
+  CAMRIG_RETURN_IF_ERROR(
+      section.GetInRange("seed", std::int64_t{0}, std::numeric_limits<std::int64_t>::max(), &seed, false));
   sensor->seed = static_cast<std::uint64_t>(seed);
   CAMRIG_RETURN_IF_ERROR(section.GetInRange("buffers", 2, 64, &sensor->buffers, false));
   return OkStatus();
@@ -52,17 +55,18 @@ Status ParseSensorKeys(const YamlNode& section, SyntheticSensorConfig* sensor) {
 }  // namespace
 
 Status ParseSyntheticConfig(const CameraSettings& settings, SyntheticCameraConfig* out) {
-  const YamlNode section(settings.backend_options,
-                         settings.config_path.empty() ? std::string("synthetic") : settings.config_path,
-                         std::make_shared<const std::string>(settings.config_file.empty() ? std::string("(settings)")
-                                                                                          : settings.config_file));
+  const YamlNode section(
+      settings.backend_options,
+      settings.config_path.empty() ? std::string("synthetic") : settings.config_path,
+      std::make_shared<const std::string>(settings.config_file.empty() ? std::string("(settings)")
+                                                                       : settings.config_file));
   SyntheticCameraConfig config;
   if (section.raw().IsDefined() && !section.raw().IsNull()) {
     if (!section.IsMap()) return section.ErrorAt("", "expected a mapping");
-    CAMRIG_RETURN_IF_ERROR(section.CheckKnownKeys(
-        {"scene", "board", "board_margin_mm", "speckle", "displacement", "intrinsics", "pose", "noise_sigma",
-         "blur_sigma_px", "background", "bit_depth", "phase_ns", "jitter_ns", "line_time_ns", "vblank_lines",
-         "epoch_ns", "seed", "buffers"}));
+    CAMRIG_RETURN_IF_ERROR(
+        section.CheckKnownKeys({"scene", "board", "board_margin_mm", "speckle", "displacement", "intrinsics",
+                                "pose", "noise_sigma", "blur_sigma_px", "background", "bit_depth", "phase_ns",
+                                "jitter_ns", "line_time_ns", "vblank_lines", "epoch_ns", "seed", "buffers"}));
     CAMRIG_RETURN_IF_ERROR(ParseSensorKeys(section, &config.sensor));
   }
   CAMRIG_RETURN_IF_ERROR(ParseSceneConfig(section, settings.width, settings.height, &config.scene));
@@ -78,12 +82,13 @@ Expected<std::unique_ptr<SyntheticFrameSource>> SyntheticFrameSource::Create(con
   return Create(config);
 }
 
-Expected<std::unique_ptr<SyntheticFrameSource>> SyntheticFrameSource::Create(const SyntheticCameraConfig& config) {
+Expected<std::unique_ptr<SyntheticFrameSource>> SyntheticFrameSource::Create(
+    const SyntheticCameraConfig& config) {
   std::unique_ptr<SyntheticFrameSource> source(new SyntheticFrameSource());
   CAMRIG_ASSIGN_OR_RETURN(source->scene_, BuildScene(config.scene));
-  CAMRIG_ASSIGN_OR_RETURN(source->renderer_, StreamingRenderer::Create(source->scene_.camera,
-                                                                       source->scene_.cam_from_world,
-                                                                       source->scene_.texture, config.scene.render));
+  CAMRIG_ASSIGN_OR_RETURN(source->renderer_,
+                          StreamingRenderer::Create(source->scene_.camera, source->scene_.cam_from_world,
+                                                    source->scene_.texture, config.scene.render));
   return source;
 }
 
@@ -161,7 +166,8 @@ std::uint64_t SyntheticCamera::dropped_frames() const {
 std::string SyntheticCamera::Describe() const {
   std::lock_guard lock(mutex_);
   char text[256];
-  std::snprintf(text, sizeof(text), "synthetic %s camera %dx%d, %.3f fps (frame %lld ns = %lld lines of %lld ns)",
+  std::snprintf(text, sizeof(text),
+                "synthetic %s camera %dx%d, %.3f fps (frame %lld ns = %lld lines of %lld ns)",
                 config_.scene.kind == SceneConfig::Kind::kCharuco ? "charuco" : "speckle", settings_.width,
                 settings_.height, static_cast<double>(kNanosPerSecond) / frame_duration_,
                 static_cast<long long>(frame_duration_),
@@ -172,7 +178,8 @@ std::string SyntheticCamera::Describe() const {
 
 Status SyntheticCamera::Start() {
   std::lock_guard lock(mutex_);
-  if (state_ != State::kConfigured) return Error(Errc::kWrongState, "synthetic camera: Start() while streaming");
+  if (state_ != State::kConfigured)
+    return Error(Errc::kWrongState, "synthetic camera: Start() while streaming");
   const Nanos now = MonotonicNow();
   if (config_.sensor.phase_ns) {
     phase_ = *config_.sensor.phase_ns;
@@ -194,7 +201,8 @@ Status SyntheticCamera::Start() {
 Status SyntheticCamera::Stop() {
   {
     std::lock_guard lock(mutex_);
-    if (state_ != State::kStreaming) return Error(Errc::kWrongState, "synthetic camera: Stop() while not streaming");
+    if (state_ != State::kStreaming)
+      return Error(Errc::kWrongState, "synthetic camera: Stop() while not streaming");
     stop_requested_ = true;
   }
   wake_.notify_all();
@@ -252,7 +260,8 @@ void SyntheticCamera::SensorLoop(Nanos start_time) {
     bool have_buffer = false;
     {
       std::unique_lock lock(mutex_);
-      const auto deadline = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(timestamp + exposure));
+      const auto deadline =
+          std::chrono::steady_clock::time_point(std::chrono::nanoseconds(timestamp + exposure));
       if (wake_.wait_until(lock, deadline, [this] { return stop_requested_; })) return;
       if (!free_buffers_.empty()) {
         buffer = std::move(free_buffers_.back());

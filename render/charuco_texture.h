@@ -3,7 +3,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <vector>
 
 #include "board/charuco_board.h"

@@ -1,9 +1,8 @@
 #include "render/exact_renderer.h"
 
+#include <cmath>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
-
-#include <cmath>
 #include <string>
 #include <vector>
 
@@ -11,7 +10,8 @@ namespace camrig {
 
 Status ValidateRenderOptions(const RenderOptions& options) {
   if (options.supersample < 1 || options.supersample > 64) {
-    return Error(Errc::kInvalidArgument, "supersample must be in [1, 64], got " + std::to_string(options.supersample));
+    return Error(Errc::kInvalidArgument,
+                 "supersample must be in [1, 64], got " + std::to_string(options.supersample));
   }
   if (!(options.background >= 0.0f && options.background <= 1.0f)) {
     return Error(Errc::kInvalidArgument, "background must be in [0, 1]");
@@ -23,7 +23,8 @@ Status ValidateRenderOptions(const RenderOptions& options) {
     return Error(Errc::kInvalidArgument, "noise sigma must be in [0, 1] (fraction of full scale)");
   }
   if (options.bit_depth != 8 && options.bit_depth != 16) {
-    return Error(Errc::kInvalidArgument, "bit depth must be 8 or 16, got " + std::to_string(options.bit_depth));
+    return Error(Errc::kInvalidArgument,
+                 "bit depth must be 8 or 16, got " + std::to_string(options.bit_depth));
   }
   return OkStatus();
 }
@@ -118,7 +119,8 @@ Expected<cv::Mat> FinishImage(const cv::Mat& irradiance, const RenderOptions& op
 
 Expected<cv::Mat> RenderExact(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
                               const PlaneTexture& texture, double t_s, const RenderOptions& options) {
-  CAMRIG_ASSIGN_OR_RETURN(cv::Mat irradiance, RenderIrradiance(camera, cam_from_world, texture, t_s, options));
+  CAMRIG_ASSIGN_OR_RETURN(cv::Mat irradiance,
+                          RenderIrradiance(camera, cam_from_world, texture, t_s, options));
   return FinishImage(irradiance, options);
 }
 

@@ -6,9 +6,8 @@
 // Then optional Gaussian blur (optics), grey-level noise and quantisation to 8 or 16 bits.
 #pragma once
 
-#include <opencv2/core.hpp>
-
 #include <cstdint>
+#include <opencv2/core.hpp>
 
 #include "common/status.h"
 #include "geometry/camera_model.h"
@@ -17,12 +16,12 @@
 namespace camrig {
 
 struct RenderOptions {
-  int supersample = 8;        // N: N x N subsamples per pixel, in [1, 64]
-  float background = 0.0f;    // where a ray misses the plane or the texture, in [0, 1]
-  double blur_sigma_px = 0;   // Gaussian optical blur applied to the pixel-integrated image; 0 = none
-  double noise_sigma = 0;     // Gaussian grey-level noise, fraction of full scale (paper: 0.004)
-  int bit_depth = 8;          // 8 (CV_8UC1) or 16 (CV_16UC1)
-  std::uint64_t seed = 1;     // noise seed: same seed, same image
+  int supersample = 8;       // N: N x N subsamples per pixel, in [1, 64]
+  float background = 0.0f;   // where a ray misses the plane or the texture, in [0, 1]
+  double blur_sigma_px = 0;  // Gaussian optical blur applied to the pixel-integrated image; 0 = none
+  double noise_sigma = 0;    // Gaussian grey-level noise, fraction of full scale (paper: 0.004)
+  int bit_depth = 8;         // 8 (CV_8UC1) or 16 (CV_16UC1)
+  std::uint64_t seed = 1;    // noise seed: same seed, same image
 };
 
 Status ValidateRenderOptions(const RenderOptions& options);

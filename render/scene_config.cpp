@@ -14,18 +14,20 @@ namespace {
 Status GetVector(const YamlNode& node, const std::string& key, std::size_t size, std::vector<double>* out) {
   CAMRIG_RETURN_IF_ERROR(node.Get(key, out));
   if (out->size() != size) {
-    return node.ErrorAt(key, "expected " + std::to_string(size) + " numbers, got " + std::to_string(out->size()));
+    return node.ErrorAt(key,
+                        "expected " + std::to_string(size) + " numbers, got " + std::to_string(out->size()));
   }
   return OkStatus();
 }
 
-Status GetRange(const YamlNode& node, const std::string& key, double lo, double hi, double* min, double* max) {
+Status GetRange(const YamlNode& node, const std::string& key, double lo, double hi, double* min,
+                double* max) {
   if (!node.Has(key)) return OkStatus();
   std::vector<double> v;
   CAMRIG_RETURN_IF_ERROR(GetVector(node, key, 2, &v));
   if (!(v[0] >= lo && v[1] <= hi && v[0] <= v[1])) {
-    return node.ErrorAt(key, "expected [min, max] with " + std::to_string(lo) + " <= min <= max <= " +
-                                 std::to_string(hi));
+    return node.ErrorAt(
+        key, "expected [min, max] with " + std::to_string(lo) + " <= min <= max <= " + std::to_string(hi));
   }
   *min = v[0];
   *max = v[1];
@@ -36,11 +38,12 @@ Status ParseSpeckle(const YamlNode& node, SpeckleSpec* spec) {
   CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys(
       {"seed", "density_per_mm2", "dot_radius_mm", "intensity", "base_intensity", "region_mm"}));
   std::int64_t seed = static_cast<std::int64_t>(spec->seed);
-  CAMRIG_RETURN_IF_ERROR(node.GetInRange("seed", std::int64_t{0}, std::numeric_limits<std::int64_t>::max(), &seed,
-                                         false));
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetInRange("seed", std::int64_t{0}, std::numeric_limits<std::int64_t>::max(), &seed, false));
   spec->seed = static_cast<std::uint64_t>(seed);
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("density_per_mm2", 1e-6, 1e3, &spec->density_per_mm2, false));
-  CAMRIG_RETURN_IF_ERROR(GetRange(node, "dot_radius_mm", 1e-4, 1e3, &spec->min_radius_mm, &spec->max_radius_mm));
+  CAMRIG_RETURN_IF_ERROR(
+      GetRange(node, "dot_radius_mm", 1e-4, 1e3, &spec->min_radius_mm, &spec->max_radius_mm));
   if (!(spec->min_radius_mm > 0)) return node.ErrorAt("dot_radius_mm", "radii must be > 0");
   double lo = spec->min_intensity, hi = spec->max_intensity, base = spec->base_intensity;
   CAMRIG_RETURN_IF_ERROR(GetRange(node, "intensity", 0, 1, &lo, &hi));
@@ -51,13 +54,14 @@ Status ParseSpeckle(const YamlNode& node, SpeckleSpec* spec) {
   if (node.Has("region_mm")) {
     std::vector<double> r;
     CAMRIG_RETURN_IF_ERROR(GetVector(node, "region_mm", 4, &r));
-    if (!(r[2] > r[0] && r[3] > r[1])) return node.ErrorAt("region_mm", "expected [x0, y0, x1, y1] with x1 > x0, y1 > y0");
+    if (!(r[2] > r[0] && r[3] > r[1]))
+      return node.ErrorAt("region_mm", "expected [x0, y0, x1, y1] with x1 > x0, y1 > y0");
     spec->region_mm = {r[0], r[1], r[2], r[3]};
   }
   const double count = spec->density_per_mm2 * spec->region_mm.width() * spec->region_mm.height();
   if (count > 5e7) {
-    return node.ErrorAt("density_per_mm2", "region and density give " + std::to_string(count) +
-                                                " dots (limit 5e7)");
+    return node.ErrorAt("density_per_mm2",
+                        "region and density give " + std::to_string(count) + " dots (limit 5e7)");
   }
   return OkStatus();
 }
@@ -65,7 +69,8 @@ Status ParseSpeckle(const YamlNode& node, SpeckleSpec* spec) {
 Status ParseDisplacement(const YamlNode& node, DisplacementField* motion) {
   CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"translation_mm_per_s", "offset_mm", "shear_band"}));
   std::vector<double> velocity{0, 0}, offset{0, 0};
-  if (node.Has("translation_mm_per_s")) CAMRIG_RETURN_IF_ERROR(GetVector(node, "translation_mm_per_s", 2, &velocity));
+  if (node.Has("translation_mm_per_s"))
+    CAMRIG_RETURN_IF_ERROR(GetVector(node, "translation_mm_per_s", 2, &velocity));
   if (node.Has("offset_mm")) CAMRIG_RETURN_IF_ERROR(GetVector(node, "offset_mm", 2, &offset));
   *motion = DisplacementField::Translation({velocity[0], velocity[1]}, {offset[0], offset[1]});
   if (auto band_node = node.OptionalChild("shear_band")) {
@@ -163,7 +168,8 @@ Status ParseSceneConfig(const YamlNode& section, int width, int height, SceneCon
     }
   }
   if (auto speckle = section.OptionalChild("speckle")) {
-    if (config.kind != SceneConfig::Kind::kSpeckle) return section.ErrorAt("speckle", "only for scene: speckle");
+    if (config.kind != SceneConfig::Kind::kSpeckle)
+      return section.ErrorAt("speckle", "only for scene: speckle");
     CAMRIG_RETURN_IF_ERROR(ParseSpeckle(*speckle, &config.speckle));
   }
   if (auto displacement = section.OptionalChild("displacement")) {

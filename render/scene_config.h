@@ -68,7 +68,7 @@ CameraIntrinsics DefaultPiCameraV2(int width, int height);
 Status ParseSceneConfig(const YamlNode& section, int width, int height, SceneConfig* out);
 
 struct Scene {
-  std::shared_ptr<const PlaneTexture> texture;  // what the camera sees (moving if motion is set)
+  std::shared_ptr<const PlaneTexture> texture;    // what the camera sees (moving if motion is set)
   std::shared_ptr<const SpeckleTexture> speckle;  // the speckle scene's reference texture (truth), or null
   CameraIntrinsics camera;
   Rigid3d cam_from_world;

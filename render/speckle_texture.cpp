@@ -22,14 +22,14 @@ Expected<SpeckleTexture> SpeckleTexture::Create(const SpeckleSpec& spec) {
     return Error(Errc::kInvalidArgument, "speckle dot radii must satisfy 0 < min <= max");
   }
   const auto in_unit = [](float v) { return v >= 0.0f && v <= 1.0f; };
-  if (!in_unit(spec.min_intensity) || !in_unit(spec.max_intensity) || spec.min_intensity > spec.max_intensity ||
-      !in_unit(spec.base_intensity)) {
+  if (!in_unit(spec.min_intensity) || !in_unit(spec.max_intensity) ||
+      spec.min_intensity > spec.max_intensity || !in_unit(spec.base_intensity)) {
     return Error(Errc::kInvalidArgument, "speckle intensities must lie in [0, 1] with min <= max");
   }
   const double count = std::round(spec.density_per_mm2 * r.width() * r.height());
   if (count > 5e7) {
-    return Error(Errc::kInvalidArgument,
-                 "speckle would have " + std::to_string(count) + " dots (limit 5e7): lower density or region");
+    return Error(Errc::kInvalidArgument, "speckle would have " + std::to_string(count) +
+                                             " dots (limit 5e7): lower density or region");
   }
   SpeckleTexture texture(spec);
   std::mt19937_64 rng(spec.seed);

@@ -5,7 +5,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <cstdint>
 #include <vector>
 
@@ -17,13 +16,13 @@ namespace camrig {
 
 struct SpeckleSpec {
   std::uint64_t seed = 1;
-  double density_per_mm2 = 2.0;                // dots per mm^2 of the region
-  double min_radius_mm = 0.15;                 // radius = 2 sigma of the Gaussian profile
+  double density_per_mm2 = 2.0;  // dots per mm^2 of the region
+  double min_radius_mm = 0.15;   // radius = 2 sigma of the Gaussian profile
   double max_radius_mm = 0.35;
-  float min_intensity = 0.6f;                  // peak intensity of a dot, uniform in [min, max]
+  float min_intensity = 0.6f;  // peak intensity of a dot, uniform in [min, max]
   float max_intensity = 1.0f;
-  float base_intensity = 0.0f;                 // between the dots
-  PlaneRect region_mm{0, 0, 300, 200};         // dots are placed and the texture exists here
+  float base_intensity = 0.0f;          // between the dots
+  PlaneRect region_mm{0, 0, 300, 200};  // dots are placed and the texture exists here
 };
 
 struct SpeckleDot {

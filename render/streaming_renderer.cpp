@@ -1,11 +1,10 @@
 #include "render/streaming_renderer.h"
 
-#include <opencv2/core/utility.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgproc.hpp>
 #include <type_traits>
 #include <vector>
 
@@ -18,10 +17,9 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 }  // namespace
 
-Expected<std::unique_ptr<StreamingRenderer>> StreamingRenderer::Create(const CameraIntrinsics& camera,
-                                                                       const Rigid3d& cam_from_world,
-                                                                       std::shared_ptr<const PlaneTexture> texture,
-                                                                       const StreamingOptions& options) {
+Expected<std::unique_ptr<StreamingRenderer>> StreamingRenderer::Create(
+    const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+    std::shared_ptr<const PlaneTexture> texture, const StreamingOptions& options) {
   CAMRIG_RETURN_IF_ERROR(ValidateIntrinsics(camera));
   if (!texture) return Error(Errc::kInvalidArgument, "streaming renderer needs a texture");
   RenderOptions exact;
@@ -32,7 +30,8 @@ Expected<std::unique_ptr<StreamingRenderer>> StreamingRenderer::Create(const Cam
   exact.bit_depth = options.bit_depth;
   CAMRIG_RETURN_IF_ERROR(ValidateRenderOptions(exact));
   if (!(options.texels_per_footprint >= 0.5 && options.texels_per_footprint <= 8) ||
-      options.raster_supersample < 1 || options.raster_supersample > 16 || !(options.max_raster_texels >= 1e4)) {
+      options.raster_supersample < 1 || options.raster_supersample > 16 ||
+      !(options.max_raster_texels >= 1e4)) {
     return Error(Errc::kInvalidArgument,
                  "streaming raster options out of range (texels_per_footprint in [0.5, 8], "
                  "raster_supersample in [1, 16], max_raster_texels >= 1e4)");
@@ -59,7 +58,8 @@ Expected<std::unique_ptr<StreamingRenderer>> StreamingRenderer::Create(const Cam
       auto* row = r->plane_xy_.ptr<cv::Vec2f>(v);
       for (int u = 0; u < camera.width; ++u) {
         const auto xy = PixelToWorldPlane(camera, cam_from_world, {u, v});
-        row[u] = xy ? cv::Vec2f(static_cast<float>(xy->x()), static_cast<float>(xy->y())) : cv::Vec2f(kNaN, kNaN);
+        row[u] =
+            xy ? cv::Vec2f(static_cast<float>(xy->x()), static_cast<float>(xy->y())) : cv::Vec2f(kNaN, kNaN);
       }
     }
   });
@@ -119,7 +119,8 @@ Status StreamingRenderer::BuildRaster() {
   return OkStatus();
 }
 
-void StreamingRenderer::RenderIrradianceRows(double t_s, int row_begin, int row_end, cv::Mat* irradiance) const {
+void StreamingRenderer::RenderIrradianceRows(double t_s, int row_begin, int row_end,
+                                             cv::Mat* irradiance) const {
   const DisplacementField& motion = *texture_->Motion();
   const float background = options_.background;
   const double inv_texel = 1.0 / texel_mm_;

@@ -10,14 +10,13 @@
 // the image, not each pixel's own (perspective and distortion change it by a few per cent across a
 // near-frontal view); the footprint is not deformed by the motion (strain << 1 in a test); bilinear
 // raster sampling adds a tent blur of one texel (half a pixel at the default 2 texels/footprint).
-// Plane points are stored as float (1e-4 px at 300 mm). Dot positions stay exact, so a dot's image centroid is unbiased; the exact renderer remains the
-// truth path for sub-0.01 px work (calibration).
+// Plane points are stored as float (1e-4 px at 300 mm). Dot positions stay exact, so a dot's image centroid
+// is unbiased; the exact renderer remains the truth path for sub-0.01 px work (calibration).
 #pragma once
-
-#include <opencv2/core.hpp>
 
 #include <cstdint>
 #include <memory>
+#include <opencv2/core.hpp>
 
 #include "common/status.h"
 #include "geometry/camera_model.h"
@@ -28,8 +27,8 @@ namespace camrig {
 struct StreamingOptions {
   float background = 0.0f;
   double blur_sigma_px = 0;
-  double noise_sigma = 0;  // fraction of full scale
-  int bit_depth = 8;       // 8 or 16
+  double noise_sigma = 0;            // fraction of full scale
+  int bit_depth = 8;                 // 8 or 16
   int static_supersample = 4;        // N for the one exact render of a static texture
   double texels_per_footprint = 2;   // raster resolution of a moving texture
   int raster_supersample = 4;        // samples per texel side when pre-filtering the raster

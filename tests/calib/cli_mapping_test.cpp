@@ -1,5 +1,4 @@
-// camrig-calib pose / transform / merge, driven through their CLI11 subcommands
-// in-process.
+// camrig-calib pose / transform / merge, driven through their CLI11 subcommands in-process.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -47,8 +46,7 @@ class CliMapping : public ::testing::Test {
 
   std::string Path(const std::string& name) const { return (dir_ / name).string(); }
 
-  // Runs one camrig-calib command line; returns the exit code (CLI11 parse
-  // errors as main would: 2).
+  // Runs one camrig-calib command line; returns the exit code (CLI11 parse errors as main would: 2).
   int Run(const std::string& command_line) {
     CLI::App app("camrig-calib");
     int exit_code = 0;

@@ -1,5 +1,4 @@
-// The window pose on rendered boards (render/: exact supersampled renderer,
-// truth known to ~0.01 px).
+// The window pose on rendered boards (render/: exact supersampled renderer, truth known to ~0.01 px).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -39,8 +38,8 @@ CharucoBoard TestBoard() {
   return *board;
 }
 
-// A camera `distance` mm in front of the board centre, tilted by `tilt_deg`
-// about the board's vertical axis and `pitch_deg` about its horizontal axis.
+// A camera `distance` mm in front of the board centre, tilted by `tilt_deg` about the board's vertical axis
+// and `pitch_deg` about its horizontal axis.
 Rigid3d ViewOf(const CharucoBoard& board, double distance, double tilt_deg, double pitch_deg) {
   const Eigen::Vector3d centre(board.width_mm() / 2, board.height_mm() / 2, 0);
   const double t = tilt_deg * M_PI / 180, p = pitch_deg * M_PI / 180;
@@ -50,10 +49,10 @@ Rigid3d ViewOf(const CharucoBoard& board, double distance, double tilt_deg, doub
 }
 
 cv::Mat Render(const CharucoBoard& board, const CameraIntrinsics& camera, const Rigid3d& pose, double noise,
-               std::uint64_t seed) {
+               std::uint64_t seed, int supersample = 4) {
   const CharucoTexture texture(board, 10.0);
   RenderOptions options;
-  options.supersample = 6;
+  options.supersample = supersample;
   options.background = 0.35f;
   options.blur_sigma_px = 0.6;
   options.noise_sigma = noise;
@@ -63,8 +62,7 @@ cv::Mat Render(const CharucoBoard& board, const CameraIntrinsics& camera, const 
   return *image;
 }
 
-// Local image scale at a world point of the plane (px per mm), from the true
-// camera.
+// Local image scale at a world point of the plane (px per mm), from the true camera.
 double PixelsPerMm(const CameraIntrinsics& camera, const Rigid3d& pose, const Eigen::Vector3d& world) {
   const auto p0 = ProjectToPixel(camera, pose * world);
   const auto px = ProjectToPixel(camera, pose * (world + Eigen::Vector3d(0.5, 0, 0)));
@@ -78,15 +76,14 @@ TEST(PoseRender, PoseImageWorldPointsWithin0p07PxEquivalentRms) {
   const struct { double tilt, pitch; } views[] = {{0, 0}, {15, 5}, {30, -10}};
   for (const auto& view : views) {
     const Rigid3d truth = ViewOf(board, 230, view.tilt, view.pitch);
-    const cv::Mat image = Render(board, camera, truth, 0.0, 1);
+    const cv::Mat image = Render(board, camera, truth, 0.0, 1, /*supersample=*/6);
     auto detection = DetectCharuco(image, board);
     ASSERT_TRUE(detection.ok()) << detection.error().message();
     auto pose = EstimateWindowPose(board, camera, detection->ids, detection->corners_px, {});
     ASSERT_TRUE(pose.ok()) << pose.error().message();
-    // Map every corner detected in the pose image back to the plane with the
-    // estimated pose and compare with where it truly is: the whole chain
-    // detection -> PnP -> Ceres -> ray/plane, in px-equivalents (the miss in mm
-    // times the true local image scale there).
+    // Map every corner detected in the pose image back to the plane with the estimated pose and compare with
+    // where it truly is: the whole chain detection -> PnP -> Ceres -> ray/plane, in px-equivalents (the miss
+    // in mm times the true local image scale there).
     double sum_sq_px = 0, sum_sq_mm = 0, sum_sq_pose_only_px = 0;
     int n = 0;
     for (std::size_t i = 0; i < detection->ids.size(); ++i) {
@@ -97,8 +94,7 @@ TEST(PoseRender, PoseImageWorldPointsWithin0p07PxEquivalentRms) {
       const double scale = PixelsPerMm(camera, truth, world);
       sum_sq_mm += err_mm * err_mm;
       sum_sq_px += err_mm * scale * err_mm * scale;
-      // The pose alone: the corner's true pixel (renderer truth) through the
-      // estimated pose.
+      // The pose alone: the corner's true pixel (renderer truth) through the estimated pose.
       const auto true_pixel = ProjectToPixel(camera, truth * world);
       const auto mapped_truth = PixelToWorldPlane(camera, pose->cam_from_world, *true_pixel);
       ASSERT_TRUE(mapped_truth.has_value());
@@ -142,8 +138,7 @@ TEST(PoseRender, WorldFrameIsThePapers) {
   ASSERT_TRUE(at_mid && up && right);
   EXPECT_LT(up->y(), at_mid->y() - 50);
   EXPECT_GT(right->x(), at_mid->x() + 50);
-  // ...and the origin (outer lower-left corner of the board) maps to the lower
-  // left of the image.
+  // ...and the origin (outer lower-left corner of the board) maps to the lower left of the image.
   const auto origin = ProjectToPixel(camera, pose->cam_from_world * Eigen::Vector3d::Zero());
   ASSERT_TRUE(origin.has_value());
   EXPECT_LT(origin->x(), camera.width / 2.0);
@@ -151,8 +146,7 @@ TEST(PoseRender, WorldFrameIsThePapers) {
   EXPECT_LT((pose->cam_from_world.SourceOrigin() - truth.SourceOrigin()).norm(), 1.0);
 }
 
-// The predicted standard deviations of the pose against the scatter over
-// repeated noisy renders of one view.
+// The predicted standard deviations of the pose against the scatter over repeated noisy renders of one view.
 TEST(PoseRender, PredictedStddevMatchesScatterOverNoisyRenders) {
   const CameraIntrinsics camera = TestCamera();
   const CharucoBoard board = TestBoard();

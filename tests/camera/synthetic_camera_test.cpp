@@ -130,7 +130,8 @@ TEST(OpenCamera, UnknownBackendListsTheAvailableOnes) {
   auto camera = OpenCamera(settings);
   ASSERT_FALSE(camera.ok());
   EXPECT_NE(camera.error().message().find("firewire"), std::string::npos);
-  EXPECT_NE(camera.error().message().find("available: synthetic"), std::string::npos) << camera.error().message();
+  EXPECT_NE(camera.error().message().find("available: synthetic"), std::string::npos)
+      << camera.error().message();
 }
 
 TEST(OpenCamera, DefaultsGiveAWorkingSyntheticCamera) {
@@ -198,7 +199,8 @@ TEST(SyntheticCamera, ScheduleSequenceAndMetadataAsConfigured) {
   const double intercept = (st - slope * sk) / n;
   double residual2 = 0;
   for (const auto& f : frames) {
-    const double r = static_cast<double>(f.metadata.sensor_timestamp - before) - (intercept + slope * f.metadata.sequence);
+    const double r =
+        static_cast<double>(f.metadata.sensor_timestamp - before) - (intercept + slope * f.metadata.sequence);
     residual2 += r * r;
   }
   const double jitter = std::sqrt(residual2 / (n - 2));
@@ -254,7 +256,8 @@ TEST(SyntheticCamera, FrameDurationIsQuantisedAndAppliedFromTheNextFrame) {
   // The frame in flight keeps the old duration; later ones have the new one, and their spacing.
   EXPECT_EQ(later.back().metadata.frame_duration, *slower);
   const double spacing =
-      static_cast<double>(later.back().metadata.sensor_timestamp - later[later.size() - 6].metadata.sensor_timestamp) /
+      static_cast<double>(later.back().metadata.sensor_timestamp -
+                          later[later.size() - 6].metadata.sensor_timestamp) /
       static_cast<double>(later.back().metadata.sequence - later[later.size() - 6].metadata.sequence);
   EXPECT_NEAR(spacing, static_cast<double>(*slower), 5 * 20000.0);
 }
@@ -302,10 +305,13 @@ camera:
   double worst = 0;
   for (std::size_t i = 0; i < centres.size(); ++i) {
     bool alone = true;
-    for (std::size_t j = 0; j < centres.size(); ++j) alone &= i == j || (centres[i] - centres[j]).norm() > 4.0;
+    for (std::size_t j = 0; j < centres.size(); ++j)
+      alone &= i == j || (centres[i] - centres[j]).norm() > 4.0;
     const Eigen::Vector2d& reference = scene.speckle->dots()[i].centre_mm;
-    if (!alone || !PlaneRect{r.x0 + 2, r.y0 + 2, r.x1 - 2, r.y1 - 2}.Contains(reference.x(), reference.y())) continue;
-    const auto truth = ProjectToPixel(scene.camera, scene.cam_from_world * Eigen::Vector3d(centres[i].x(), centres[i].y(), 0));
+    if (!alone || !PlaneRect{r.x0 + 2, r.y0 + 2, r.x1 - 2, r.y1 - 2}.Contains(reference.x(), reference.y()))
+      continue;
+    const auto truth = ProjectToPixel(
+        scene.camera, scene.cam_from_world * Eigen::Vector3d(centres[i].x(), centres[i].y(), 0));
     if (!truth || truth->x() < 8 || truth->y() < 8 || truth->x() > 311 || truth->y() > 231) continue;
     double m00 = 0, m10 = 0, m01 = 0;
     for (int v = static_cast<int>(truth->y()) - 6; v <= static_cast<int>(truth->y()) + 6; ++v) {

@@ -4,10 +4,9 @@
 
 #include <gtest/gtest.h>
 
-#include <opencv2/calib3d.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <opencv2/calib3d.hpp>
 #include <vector>
 
 #include "tests/render/test_textures.h"
@@ -29,7 +28,9 @@ CameraIntrinsics FrontalCamera() {
   c.cy = 23.5;
   return c;
 }
-Rigid3d FrontalPose() { return LookAtPlane({0, 0, 100}, {0, 0, 0}); }
+Rigid3d FrontalPose() {
+  return LookAtPlane({0, 0, 100}, {0, 0, 0});
+}
 
 CameraIntrinsics DistortedCamera() {
   CameraIntrinsics c;
@@ -42,7 +43,9 @@ CameraIntrinsics DistortedCamera() {
   c.distortion = {0.12, -0.25, 0.001, -0.0008, 0.1};
   return c;
 }
-Rigid3d TiltedPose() { return LookAtPlane({10, -20, 150}, {5, 5, 0}); }
+Rigid3d TiltedPose() {
+  return LookAtPlane({10, -20, 150}, {5, 5, 0});
+}
 
 Eigen::Vector2d Project(const CameraIntrinsics& c, const Rigid3d& cam_from_world, double x, double y) {
   return *ProjectToPixel(c, cam_from_world * Eigen::Vector3d(x, y, 0));
@@ -78,7 +81,8 @@ TEST(ExactRenderer, AreaFractionOfEdgePixel) {
     for (double f = -0.45; f < 0.5; f += 0.1) {
       const HalfPlaneTexture edge(20 + f - cam.cx);
       const cv::Mat image = Irradiance(cam, FrontalPose(), edge, n);
-      EXPECT_NEAR(image.at<float>(10, 20), 0.5 - f, 0.5 / (n * n) + 1e-6) << "N=" << n << " edge offset " << f;
+      EXPECT_NEAR(image.at<float>(10, 20), 0.5 - f, 0.5 / (n * n) + 1e-6)
+          << "N=" << n << " edge offset " << f;
     }
   }
 }
@@ -134,8 +138,8 @@ TEST(ExactRenderer, StraightEdgePositionUnderDistortionAndTilt) {
       ++rows;
     }
     const double mean_error = sum_error / rows;
-    std::printf("N=%d: straight edge, %d rows: mean error %.5f px, max |error| %.5f px\n", n, rows, mean_error,
-                max_error);
+    std::printf("N=%d: straight edge, %d rows: mean error %.5f px, max |error| %.5f px\n", n, rows,
+                mean_error, max_error);
     EXPECT_LT(std::abs(mean_error), 0.002) << "N=" << n;
     // N-rooks sampling resolves an axis-aligned edge to 1/N^2 px; a slanted, curved one to about that.
     EXPECT_LT(max_error, 1.0 / (n * n)) << "N=" << n;
@@ -150,7 +154,8 @@ TEST(ExactRenderer, SquareAreaCentroidUnderDistortionAndTilt) {
   const PlaneRect rect{-2.0, 1.0, 9.0, 10.0};
   std::vector<Eigen::Vector2d> polygon;
   const int kPerSide = 2000;
-  const Eigen::Vector2d corners[4] = {{rect.x0, rect.y0}, {rect.x1, rect.y0}, {rect.x1, rect.y1}, {rect.x0, rect.y1}};
+  const Eigen::Vector2d corners[4] = {
+      {rect.x0, rect.y0}, {rect.x1, rect.y0}, {rect.x1, rect.y1}, {rect.x0, rect.y1}};
   for (int side = 0; side < 4; ++side) {
     for (int k = 0; k < kPerSide; ++k) {
       const Eigen::Vector2d w = corners[side] + (corners[(side + 1) % 4] - corners[side]) * k / kPerSide;
@@ -214,13 +219,14 @@ TEST(ExactRenderer, DistortionMatchesOpenCvProjectPoints) {
   const cv::Mat dist(1, 5, CV_64F, const_cast<double*>(cam.distortion.data()));
   const std::vector<cv::Point3d> object{{world->x(), world->y(), 0}};
   std::vector<cv::Point2d> projected, pinhole;
-  const cv::Vec3d r(rvec.x(), rvec.y(), rvec.z()), t(pose.translation.x(), pose.translation.y(),
-                                                     pose.translation.z());
+  const cv::Vec3d r(rvec.x(), rvec.y(), rvec.z()),
+      t(pose.translation.x(), pose.translation.y(), pose.translation.z());
   cv::projectPoints(object, r, t, K, dist, projected);
   cv::projectPoints(object, r, t, K, cv::Mat(), pinhole);
   const Eigen::Vector2d opencv(projected[0].x, projected[0].y);
   const Eigen::Vector2d undistorted(pinhole[0].x, pinhole[0].y);
-  EXPECT_LT((centroid - opencv).norm(), 0.01) << "centroid " << centroid.transpose() << " vs " << opencv.transpose();
+  EXPECT_LT((centroid - opencv).norm(), 0.01)
+      << "centroid " << centroid.transpose() << " vs " << opencv.transpose();
   EXPECT_GT((opencv - undistorted).norm(), 1.0) << "test needs a visible distortion";
 }
 

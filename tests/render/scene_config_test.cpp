@@ -40,9 +40,10 @@ synthetic:
 
 TEST(SceneConfig, DefaultsToPiCameraFramingTheSpeckle) {
   SceneConfig config;
-  ASSERT_TRUE(ParseSceneConfig(YamlNode(YAML::Node(), "camera.synthetic", std::make_shared<std::string>("x.yaml")),
-                               1640, 1232, &config)
-                  .ok());
+  ASSERT_TRUE(
+      ParseSceneConfig(YamlNode(YAML::Node(), "camera.synthetic", std::make_shared<std::string>("x.yaml")),
+                       1640, 1232, &config)
+          .ok());
   EXPECT_NEAR(config.camera.fx, 1357.1, 0.1);  // 3.04 mm / 1.12 um, 2x2 binned
   auto scene = BuildScene(config);
   ASSERT_TRUE(scene.ok()) << scene.error().message();
@@ -72,7 +73,8 @@ TEST(SceneConfig, ErrorsNameTheKey) {
       {"synthetic: {intrinsics: {fx: -3}}", "synthetic.intrinsics.fx"},
       {"synthetic: {intrinsics: {distortion: [0.1, 0.2]}}", "synthetic.intrinsics.distortion"},
       {"synthetic: {pose: {position_mm: [0, 0, 100]}}", "look_at_mm"},
-      {"synthetic: {pose: {position_mm: [0, 0, 100], look_at_mm: [0, 0, 0], rvec: [0, 0, 0]}}", "synthetic.pose"},
+      {"synthetic: {pose: {position_mm: [0, 0, 100], look_at_mm: [0, 0, 0], rvec: [0, 0, 0]}}",
+       "synthetic.pose"},
       {"synthetic: {noise_sigma: lots}", "synthetic.noise_sigma"},
       {"synthetic: {bit_depth: 12}", "synthetic.bit_depth"},
       {"synthetic: {board: b.yaml}", "synthetic.board"},

@@ -35,7 +35,9 @@ CameraIntrinsics Camera() {
   c.distortion = {0.12, -0.25, 0.001, -0.0008, 0.1};
   return c;
 }
-Rigid3d Pose() { return LookAtPlane({10, -20, 150}, {5, 5, 0}); }
+Rigid3d Pose() {
+  return LookAtPlane({10, -20, 150}, {5, 5, 0});
+}
 
 // Dots with no other dot within `clearance` mm (their images do not overlap).
 std::vector<std::size_t> IsolatedDots(const std::vector<Eigen::Vector2d>& centres, double clearance) {
@@ -161,9 +163,9 @@ TEST(DisplacementField, InverseIsExact) {
 
 TEST(DisplacementField, ShearBandSlipsAlongItsDirection) {
   DisplacementField field;
-  field.WithShearBand({{0, 0}, 90, 2.0, 0.0, 0.5});  // band along +y; +n side is -x
-  const double t = 4;  // slip 2 mm
-  EXPECT_LT(field.DisplacementAt({5, 3}, t).norm(), 1e-12);                         // +x side: still
+  field.WithShearBand({{0, 0}, 90, 2.0, 0.0, 0.5});          // band along +y; +n side is -x
+  const double t = 4;                                        // slip 2 mm
+  EXPECT_LT(field.DisplacementAt({5, 3}, t).norm(), 1e-12);  // +x side: still
   EXPECT_LT((field.DisplacementAt({-5, 3}, t) - Eigen::Vector2d(0, 2)).norm(), 1e-12);  // -x side: slipped
   EXPECT_LT((field.DisplacementAt({0, 3}, t) - Eigen::Vector2d(0, 1)).norm(), 1e-12);   // middle: half
   EXPECT_FALSE(field.IsIdentity());
@@ -183,8 +185,10 @@ TEST(SpeckleTexture, DotCentroidsAtProjectedTruth) {
 
   auto reference = RenderIrradiance(cam, pose, *shared, 0, options);
   ASSERT_TRUE(reference.ok());
-  const CentroidErrors still = MeasureDots(*reference, *shared, shared->DotCentresAt(DisplacementField(), 0), cam, pose, 0);
-  std::printf("still: %d dots, centroid error mean %.5f px, worst %.5f px\n", still.dots, still.mean, still.worst);
+  const CentroidErrors still =
+      MeasureDots(*reference, *shared, shared->DotCentresAt(DisplacementField(), 0), cam, pose, 0);
+  std::printf("still: %d dots, centroid error mean %.5f px, worst %.5f px\n", still.dots, still.mean,
+              still.worst);
   ASSERT_GE(still.dots, 10);
   EXPECT_LT(still.mean, 0.005);
   EXPECT_LT(still.worst, 0.01);
@@ -197,7 +201,8 @@ TEST(SpeckleTexture, DotCentroidsAtProjectedTruth) {
   const auto centres = shared->DotCentresAt(motion, t);
   EXPECT_NEAR((centres[0] - shared->dots()[0].centre_mm - Eigen::Vector2d(0.7871, -0.2877)).norm(), 0, 1e-12);
   const CentroidErrors after = MeasureDots(*moved, *shared, centres, cam, pose, 0);
-  std::printf("moved: %d dots, centroid error mean %.5f px, worst %.5f px\n", after.dots, after.mean, after.worst);
+  std::printf("moved: %d dots, centroid error mean %.5f px, worst %.5f px\n", after.dots, after.mean,
+              after.worst);
   ASSERT_GE(after.dots, 10);
   EXPECT_LT(after.mean, 0.005);
   EXPECT_LT(after.worst, 0.01);

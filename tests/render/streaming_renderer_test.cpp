@@ -21,7 +21,9 @@ CameraIntrinsics Camera() {
   c.distortion = {0.12, -0.25, 0.001, -0.0008, 0.1};
   return c;
 }
-Rigid3d Pose() { return LookAtPlane({10, -20, 150}, {5, 5, 0}); }
+Rigid3d Pose() {
+  return LookAtPlane({10, -20, 150}, {5, 5, 0});
+}
 
 std::shared_ptr<const SpeckleTexture> Speckle(double density, double min_r, double max_r) {
   SpeckleSpec spec;
@@ -96,10 +98,12 @@ TEST(StreamingRenderer, MovingSpeckleMatchesTruthAndExactRenderer) {
   double sum = 0, worst = 0;
   for (std::size_t i = 0; i < centres.size(); ++i) {
     bool alone = true;
-    for (std::size_t j = 0; j < centres.size(); ++j) alone &= i == j || (centres[i] - centres[j]).norm() > 3.0;
+    for (std::size_t j = 0; j < centres.size(); ++j)
+      alone &= i == j || (centres[i] - centres[j]).norm() > 3.0;
     const Eigen::Vector2d& reference = sparse->dots()[i].centre_mm;
     const PlaneRect r = sparse->spec().region_mm;
-    if (!alone || !PlaneRect{r.x0 + 2, r.y0 + 2, r.x1 - 2, r.y1 - 2}.Contains(reference.x(), reference.y())) continue;
+    if (!alone || !PlaneRect{r.x0 + 2, r.y0 + 2, r.x1 - 2, r.y1 - 2}.Contains(reference.x(), reference.y()))
+      continue;
     const auto truth = ProjectToPixel(Camera(), Pose() * Eigen::Vector3d(centres[i].x(), centres[i].y(), 0));
     const auto centroid = testing::BlobCentroid(frame, *truth, 5.0);
     if (!centroid) continue;

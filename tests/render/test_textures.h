@@ -9,7 +9,9 @@ namespace camrig::testing {
 class HalfPlaneTexture final : public PlaneTexture {
  public:
   explicit HalfPlaneTexture(double edge_x) : edge_x_(edge_x) {}
-  std::optional<float> IntensityAt(double x, double, double) const override { return x >= edge_x_ ? 1.0f : 0.0f; }
+  std::optional<float> IntensityAt(double x, double, double) const override {
+    return x >= edge_x_ ? 1.0f : 0.0f;
+  }
   PlaneRect Bounds() const override { return {-1e6, -1e6, 1e6, 1e6}; }
 
  private:

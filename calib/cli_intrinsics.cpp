@@ -1,0 +1,129 @@
+// `camrig-calib board` and `camrig-calib intrinsics`.
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "board/charuco_board.h"
+#include "calib/board_print.h"
+#include "calib/camera_yaml.h"
+#include "calib/cli.h"
+#include "calib/intrinsics.h"
+#include "calib/report.h"
+
+namespace camrig::calib {
+namespace {
+
+// 2 for bad input (flags, files, too few views), 1 for anything else.
+int ExitCodeFor(const Error& error) {
+  switch (error.code()) {
+    case Errc::kInvalidArgument:
+    case Errc::kNotFound:
+    case Errc::kParse:
+      return 2;
+    default:
+      return 1;
+  }
+}
+
+int Fail(const Error& error) {
+  std::fprintf(stderr, "camrig-calib: error: %s\n", error.message().c_str());
+  return ExitCodeFor(error);
+}
+
+struct BoardArgs {
+  CharucoBoardSpec spec;
+  double margin_mm = 10;
+  std::string out_dir;
+};
+
+struct IntrinsicsArgs {
+  std::string board_path, out_path, report_dir;
+  std::vector<std::string> inputs;
+  int threads = 0;
+  int min_corners = 8;
+};
+
+int RunBoard(const BoardArgs& args) {
+  auto files = WriteBoardFiles(args.out_dir, args.spec, args.margin_mm);
+  if (!files.ok()) return Fail(files.error());
+  for (const auto& warning : files->warnings) std::fprintf(stderr, "camrig-calib: warning: %s\n", warning.c_str());
+  std::printf("wrote %s\nwrote %s\nwrote %s\n", files->yaml.c_str(), files->svg.c_str(), files->png.c_str());
+  return 0;
+}
+
+int RunIntrinsics(const IntrinsicsArgs& args) {
+  auto spec = ReadBoardYaml(args.board_path);
+  if (!spec.ok()) return Fail(Error(spec.error()).WithContext("--board"));
+  auto board = CharucoBoard::Create(*spec);
+  if (!board.ok()) return Fail(Error(board.error()).WithContext(args.board_path));
+  auto paths = ExpandImageInputs(args.inputs);
+  if (!paths.ok()) return Fail(paths.error());
+  IntrinsicsOptions options;
+  options.threads = args.threads;
+  options.min_corners_per_view = args.min_corners;
+  const auto views = DetectViews(*paths, *board, options);
+  auto result = CalibrateIntrinsics(views, *board, options);
+  if (!result.ok()) {
+    for (const auto& view : views) {
+      if (!view.error.empty()) {
+        std::fprintf(stderr, "camrig-calib: skipped %s: %s\n", view.source.c_str(), view.error.c_str());
+      }
+    }
+    return Fail(result.error());
+  }
+  for (const auto& view : result->views) {
+    if (!view.used) {
+      std::fprintf(stderr, "camrig-calib: skipped %s: %s\n", view.source.c_str(), view.skip_reason.c_str());
+    }
+  }
+  const auto warnings = CalibrationWarnings(*result, ComputeCoverage(*result));
+  for (const auto& warning : warnings) std::fprintf(stderr, "camrig-calib: warning: %s\n", warning.c_str());
+  auto written = WriteCameraYaml(args.out_path, result->calibration);
+  if (!written.ok()) return Fail(written.error());
+  if (!args.report_dir.empty()) {
+    auto report = WriteIntrinsicsReport(args.report_dir, *result);
+    if (!report.ok()) return Fail(Error(report.error()).WithContext("report " + args.report_dir));
+  }
+  const CameraIntrinsics& c = result->calibration.intrinsics;
+  const auto& sd = result->calibration.stddev;
+  std::printf("views %d of %zu, corners %d, RMS %.4f px\n", result->calibration.views_used, views.size(),
+              result->calibration.corners_used, result->calibration.rms_px);
+  std::printf("fx %.3f +- %.3f  fy %.3f +- %.3f  cx %.3f +- %.3f  cy %.3f +- %.3f\n", c.fx, sd.at("fx"), c.fy,
+              sd.at("fy"), c.cx, sd.at("cx"), c.cy, sd.at("cy"));
+  std::printf("wrote %s\n", args.out_path.c_str());
+  return 0;
+}
+
+}  // namespace
+
+void AddBoardCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<BoardArgs>();
+  CLI::App* cmd = app.add_subcommand("board", "Write a ChArUco board: board.yaml, a true-size SVG, a PNG preview");
+  cmd->add_option("--squares-x", args->spec.squares_x, "squares along the board's width")->required();
+  cmd->add_option("--squares-y", args->spec.squares_y, "squares along the board's height (rows; odd is safest)")
+      ->required();
+  cmd->add_option("--square-mm", args->spec.square_mm, "square side, mm")->required();
+  cmd->add_option("--marker-mm", args->spec.marker_mm, "marker side, mm (< square)")->required();
+  cmd->add_option("--dictionary", args->spec.dictionary, "ArUco dictionary")->capture_default_str();
+  cmd->add_flag("--legacy-pattern", args->spec.legacy_pattern,
+                "pre-4.6 OpenCV layout for an even number of rows (top-left square white)");
+  cmd->add_option("--margin-mm", args->margin_mm, "white margin around the board, mm")->capture_default_str();
+  cmd->add_option("--out", args->out_dir, "output directory")->required();
+  cmd->callback([args, &exit_code] { exit_code = RunBoard(*args); });
+}
+
+void AddIntrinsicsCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<IntrinsicsArgs>();
+  CLI::App* cmd = app.add_subcommand("intrinsics", "Calibrate fx fy cx cy k1 k2 p1 p2 k3 from board photos");
+  cmd->add_option("--board", args->board_path, "board.yaml")->required();
+  cmd->add_option("--out", args->out_path, "camera.yaml to write")->required();
+  cmd->add_option("--report", args->report_dir, "directory for the report (per-image RMS, plots)");
+  cmd->add_option("--threads", args->threads, "detection threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--min-corners", args->min_corners, "views with fewer corners are skipped")
+      ->capture_default_str();
+  cmd->add_option("images", args->inputs, "images or directories of images")->required();
+  cmd->callback([args, &exit_code] { exit_code = RunIntrinsics(*args); });
+}
+
+}  // namespace camrig::calib

@@ -1,0 +1,22 @@
+// camrig-calib: ChArUco board, intrinsics, window pose, pixels -> mm, merge (see calib/cli.h).
+#include <CLI/CLI.hpp>
+
+#include "calib/cli.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"camrig-calib: calibrate camrig cameras and map DIC results from pixels to millimetres"};
+  app.require_subcommand(1);
+  int exit_code = 0;
+  camrig::calib::AddBoardCommand(app, exit_code);
+  camrig::calib::AddIntrinsicsCommand(app, exit_code);
+  camrig::calib::AddPoseCommand(app, exit_code);
+  camrig::calib::AddTransformCommand(app, exit_code);
+  camrig::calib::AddMergeCommand(app, exit_code);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);  // prints help or the parse error
+    return code == 0 ? 0 : 2;
+  }
+  return exit_code;
+}
