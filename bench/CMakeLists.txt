@@ -11,3 +11,8 @@ endif()
 if(TARGET camrig_capture_core)
   camrig_add_executable(bench_writers SOURCES writer_bench.cpp DEPS camrig_capture_core)
 endif()
+
+# Calibration: 50 full-resolution views end to end, camrig vs a single-threaded OpenCV loop.
+if(TARGET camrig_calib AND TARGET camrig_render)
+  camrig_add_executable(bench_calib SOURCES calib_bench.cpp DEPS camrig_calib camrig_render)
+endif()

@@ -11,15 +11,16 @@ namespace camrig {
 Expected<CharucoBoardSpec> ReadBoardYaml(const std::string& path) {
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlFile(path));
   if (!root.IsMap()) return root.ErrorAt("", "expected a mapping with the board's keys");
-  CAMRIG_RETURN_IF_ERROR(
-      root.CheckKnownKeys({"squares_x", "squares_y", "square_mm", "marker_mm", "dictionary", "legacy_pattern"}));
+  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys(
+      {"squares_x", "squares_y", "square_mm", "marker_mm", "dictionary", "legacy_pattern"}));
   CharucoBoardSpec spec;
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("squares_x", 2, 1000, &spec.squares_x, true));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("squares_y", 2, 1000, &spec.squares_y, true));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("square_mm", 1e-3, 1e4, &spec.square_mm, true));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("marker_mm", 1e-3, 1e4, &spec.marker_mm, true));
   if (!(spec.marker_mm < spec.square_mm)) {
-    return root.ErrorAt("marker_mm", "must be smaller than square_mm (" + std::to_string(spec.square_mm) + ")");
+    return root.ErrorAt("marker_mm",
+                        "must be smaller than square_mm (" + std::to_string(spec.square_mm) + ")");
   }
   CAMRIG_RETURN_IF_ERROR(root.GetChoice("dictionary", KnownDictionaryNames(), &spec.dictionary, true));
   CAMRIG_RETURN_IF_ERROR(root.GetOptional("legacy_pattern", &spec.legacy_pattern));

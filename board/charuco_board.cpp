@@ -26,7 +26,8 @@ Expected<CharucoBoard> CharucoBoard::Create(const CharucoBoardSpec& spec) {
                                              std::to_string(spec.squares_y));
   }
   if (!(spec.square_mm > 0) || !std::isfinite(spec.square_mm)) {
-    return Error(Errc::kInvalidArgument, "board: square_mm must be > 0, got " + std::to_string(spec.square_mm));
+    return Error(Errc::kInvalidArgument,
+                 "board: square_mm must be > 0, got " + std::to_string(spec.square_mm));
   }
   if (!(spec.marker_mm > 0) || !(spec.marker_mm < spec.square_mm)) {
     return Error(Errc::kInvalidArgument, "board: marker_mm must be > 0 and smaller than square_mm (" +
@@ -55,8 +56,8 @@ Expected<CharucoBoard> CharucoBoard::Create(const CharucoBoardSpec& spec) {
   const int bits_per_marker = board.marker_size_ * board.marker_size_;
   board.marker_bits_.resize(static_cast<std::size_t>(next_id));
   for (int id = 0; id < next_id; ++id) {
-    const cv::Mat bits =
-        cv::aruco::Dictionary::getBitsFromByteList(dictionary.bytesList.rowRange(id, id + 1), board.marker_size_);
+    const cv::Mat bits = cv::aruco::Dictionary::getBitsFromByteList(dictionary.bytesList.rowRange(id, id + 1),
+                                                                    board.marker_size_);
     auto& out = board.marker_bits_[static_cast<std::size_t>(id)];
     out.resize(static_cast<std::size_t>(bits_per_marker));
     for (int r = 0; r < board.marker_size_; ++r) {
@@ -69,8 +70,8 @@ Expected<CharucoBoard> CharucoBoard::Create(const CharucoBoardSpec& spec) {
   const Rigid3d world_from_cv = board.WorldFromOpenCvBoard();
   for (int r = 0; r + 1 < spec.squares_y; ++r) {
     for (int c = 0; c + 1 < spec.squares_x; ++c) {
-      board.corners_world_.push_back(world_from_cv * Eigen::Vector3d((c + 1) * spec.square_mm,
-                                                                     (r + 1) * spec.square_mm, 0.0));
+      board.corners_world_.push_back(
+          world_from_cv * Eigen::Vector3d((c + 1) * spec.square_mm, (r + 1) * spec.square_mm, 0.0));
     }
   }
   return board;

@@ -59,7 +59,9 @@ class CharucoBoard {
   // Marker cells per side including the one-cell black border (dictionary marker size + 2).
   int marker_cells() const { return marker_size_ + 2; }
   // Bits of marker `id` (row-major from the marker's top-left as printed, 1 = white), marker_size² values.
-  const std::vector<std::uint8_t>& MarkerBits(int id) const { return marker_bits_[static_cast<std::size_t>(id)]; }
+  const std::vector<std::uint8_t>& MarkerBits(int id) const {
+    return marker_bits_[static_cast<std::size_t>(id)];
+  }
   int marker_size() const { return marker_size_; }
 
   // x_world = WorldFromOpenCvBoard() * x_opencv_board (OpenCV >= 4.6 board frame: top-left, y down, z into
@@ -71,7 +73,7 @@ class CharucoBoard {
 
   CharucoBoardSpec spec_;
   int marker_size_ = 0;
-  std::vector<int> square_marker_;                    // per square (row-major from the top): marker id or -1
+  std::vector<int> square_marker_;  // per square (row-major from the top): marker id or -1
   std::vector<std::vector<std::uint8_t>> marker_bits_;  // by marker id
   std::vector<Eigen::Vector3d> corners_world_;
 };

@@ -81,9 +81,9 @@ Expected<cv::Ptr<cv::aruco::CharucoBoard>> MakeOpenCvBoard(const CharucoBoard& b
     }
 #endif
 #else
-    cv_board = cv::aruco::CharucoBoard::create(spec.squares_x, spec.squares_y, static_cast<float>(spec.square_mm),
-                                               static_cast<float>(spec.marker_mm),
-                                               cv::makePtr<cv::aruco::Dictionary>(dictionary));
+    cv_board = cv::aruco::CharucoBoard::create(
+        spec.squares_x, spec.squares_y, static_cast<float>(spec.square_mm),
+        static_cast<float>(spec.marker_mm), cv::makePtr<cv::aruco::Dictionary>(dictionary));
     if (legacy_differs) {
       // OpenCV 4.6 has no setLegacyPattern, but its board members are public: lay the markers out as the
       // legacy pattern does and rebuild the nearest-marker tables the corner interpolation uses.
@@ -97,8 +97,8 @@ Expected<cv::Ptr<cv::aruco::CharucoBoard>> MakeOpenCvBoard(const CharucoBoard& b
           const int id = board.MarkerIdAt(row, col);
           if (id < 0) continue;
           const cv::Point3f tl(col * sq + inset, row * sq + inset, 0);
-          cv_board->objPoints.push_back({tl, tl + cv::Point3f(mk, 0, 0), tl + cv::Point3f(mk, mk, 0),
-                                         tl + cv::Point3f(0, mk, 0)});
+          cv_board->objPoints.push_back(
+              {tl, tl + cv::Point3f(mk, 0, 0), tl + cv::Point3f(mk, mk, 0), tl + cv::Point3f(0, mk, 0)});
           cv_board->ids.push_back(id);
         }
       }
@@ -130,7 +130,8 @@ Expected<cv::Ptr<cv::aruco::CharucoBoard>> MakeOpenCvBoard(const CharucoBoard& b
     }
 #endif
   } catch (const cv::Exception& e) {
-    return Error(Errc::kInternal, std::string("board: OpenCV could not build the ChArUco board: ") + e.what());
+    return Error(Errc::kInternal,
+                 std::string("board: OpenCV could not build the ChArUco board: ") + e.what());
   }
   return cv_board;
 }

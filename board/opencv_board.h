@@ -8,8 +8,8 @@
 
 #if CV_VERSION_MAJOR > 4 || (CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR >= 7)
 #define CAMRIG_OPENCV_OBJDETECT_ARUCO 1
-#include <opencv2/objdetect/aruco_dictionary.hpp>
 #include <opencv2/objdetect/aruco_board.hpp>
+#include <opencv2/objdetect/aruco_dictionary.hpp>
 #else
 #define CAMRIG_OPENCV_OBJDETECT_ARUCO 0
 #include <opencv2/aruco/charuco.hpp>

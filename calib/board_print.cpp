@@ -37,8 +37,8 @@ std::string BoardSvg(const CharucoBoard& board, double margin_mm) {
       << Mm(spec.square_mm) << " mm, markers " << Mm(spec.marker_mm) << " mm, " << spec.dictionary
       << (spec.legacy_pattern ? ", legacy pattern" : "")
       << ". Print at 100 % (no scaling), then measure the square pitch with calipers. -->\n"
-      << "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"" << Mm(paper_w) << "mm\" height=\""
-      << Mm(paper_h) << "mm\" viewBox=\"0 0 " << Mm(paper_w) << " " << Mm(paper_h)
+      << "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"" << Mm(paper_w)
+      << "mm\" height=\"" << Mm(paper_h) << "mm\" viewBox=\"0 0 " << Mm(paper_w) << " " << Mm(paper_h)
       << "\" shape-rendering=\"crispEdges\">\n";
   Rect(out, 0, 0, paper_w, paper_h, "#ffffff");
   const double inset = 0.5 * (spec.square_mm - spec.marker_mm);
@@ -86,7 +86,8 @@ cv::Mat BoardPreview(const CharucoBoard& board, double pixels_per_mm, double mar
 
 Expected<BoardFiles> WriteBoardFiles(const std::string& dir, const CharucoBoardSpec& spec, double margin_mm) {
   if (!(margin_mm >= 0 && margin_mm <= 1000)) {
-    return Error(Errc::kInvalidArgument, "--margin-mm must be in [0, 1000], got " + std::to_string(margin_mm));
+    return Error(Errc::kInvalidArgument,
+                 "--margin-mm must be in [0, 1000], got " + std::to_string(margin_mm));
   }
   CAMRIG_ASSIGN_OR_RETURN(const CharucoBoard board, CharucoBoard::Create(spec));
   CAMRIG_RETURN_IF_ERROR(MakeDirectories(dir));
@@ -115,9 +116,11 @@ Expected<BoardFiles> WriteBoardFiles(const std::string& dir, const CharucoBoardS
         (spec.legacy_pattern ? "true" : "false") +
         " here), so software of another version may not detect it; prefer an odd number of rows");
   }
-  files.warnings.push_back("print " + files.svg +
-                           " at 100 % scale, measure the printed square pitch with calipers (over several squares) "
-                           "and put it in square_mm of " + files.yaml);
+  files.warnings.push_back(
+      "print " + files.svg +
+      " at 100 % scale, measure the printed square pitch with calipers (over several squares) "
+      "and put it in square_mm of " +
+      files.yaml);
   return files;
 }
 

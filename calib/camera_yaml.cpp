@@ -10,7 +10,8 @@
 namespace camrig::calib {
 namespace {
 
-Status ReadMatrix(const YamlNode& root, const std::string& key, int rows, int cols, std::vector<double>* data) {
+Status ReadMatrix(const YamlNode& root, const std::string& key, int rows, int cols,
+                  std::vector<double>* data) {
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode node, root.Child(key));
   if (!node.IsMap()) return root.ErrorAt(key, "expected {rows, cols, data}");
   CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"rows", "cols", "data"}));
@@ -18,13 +19,13 @@ Status ReadMatrix(const YamlNode& root, const std::string& key, int rows, int co
   CAMRIG_RETURN_IF_ERROR(node.Get("rows", &r));
   CAMRIG_RETURN_IF_ERROR(node.Get("cols", &c));
   if (r != rows || c != cols) {
-    return node.ErrorAt("", "expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix, got " +
-                                std::to_string(r) + "x" + std::to_string(c));
+    return node.ErrorAt("", "expected a " + std::to_string(rows) + "x" + std::to_string(cols) +
+                                " matrix, got " + std::to_string(r) + "x" + std::to_string(c));
   }
   CAMRIG_RETURN_IF_ERROR(node.Get("data", data));
   if (static_cast<int>(data->size()) != rows * cols) {
-    return node.ErrorAt("data", "expected " + std::to_string(rows * cols) + " numbers, got " +
-                                    std::to_string(data->size()));
+    return node.ErrorAt(
+        "data", "expected " + std::to_string(rows * cols) + " numbers, got " + std::to_string(data->size()));
   }
   for (double v : *data) {
     if (!std::isfinite(v)) return node.ErrorAt("data", "values must be finite");
@@ -50,17 +51,18 @@ const std::array<const char*, 9>& IntrinsicParameterNames() {
 Expected<CameraCalibration> ReadCameraYaml(const std::string& path) {
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlFile(path));
   if (!root.IsMap()) return root.ErrorAt("", "expected a camera_info mapping");
-  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys({"image_width", "image_height", "camera_name", "camera_matrix",
-                                              "distortion_model", "distortion_coefficients",
-                                              "rectification_matrix", "projection_matrix", "rms_px",
-                                              "views_used", "corners_used", "stddev"}));
+  CAMRIG_RETURN_IF_ERROR(
+      root.CheckKnownKeys({"image_width", "image_height", "camera_name", "camera_matrix", "distortion_model",
+                           "distortion_coefficients", "rectification_matrix", "projection_matrix", "rms_px",
+                           "views_used", "corners_used", "stddev"}));
   CameraCalibration calibration;
   CameraIntrinsics& camera = calibration.intrinsics;
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_width", 1, 100000, &camera.width, true));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_height", 1, 100000, &camera.height, true));
   std::vector<double> k;
   CAMRIG_RETURN_IF_ERROR(ReadMatrix(root, "camera_matrix", 3, 3, &k));
-  if (!(k[0] > 0 && k[4] > 0)) return root.ErrorAt("camera_matrix", "fx and fy (data[0], data[4]) must be > 0");
+  if (!(k[0] > 0 && k[4] > 0))
+    return root.ErrorAt("camera_matrix", "fx and fy (data[0], data[4]) must be > 0");
   if (k[1] != 0 || k[3] != 0 || k[6] != 0 || k[7] != 0 || k[8] != 1) {
     return root.ErrorAt("camera_matrix", "expected [fx 0 cx; 0 fy cy; 0 0 1] (no skew)");
   }
@@ -78,7 +80,8 @@ Expected<CameraCalibration> ReadCameraYaml(const std::string& path) {
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("views_used", 0, 1000000, &calibration.views_used, false));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("corners_used", 0, 1000000000, &calibration.corners_used, false));
   if (auto stddev = root.OptionalChild("stddev")) {
-    if (!stddev->IsMap()) return root.ErrorAt("stddev", "expected a mapping of parameter: standard deviation");
+    if (!stddev->IsMap())
+      return root.ErrorAt("stddev", "expected a mapping of parameter: standard deviation");
     CAMRIG_RETURN_IF_ERROR(stddev->CheckKnownKeys({"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}));
     for (const char* name : IntrinsicParameterNames()) {
       double value = 0;

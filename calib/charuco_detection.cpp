@@ -30,7 +30,8 @@ Expected<cv::Mat> ToGrey8(const cv::Mat& image) {
     } else if (image.channels() == 1) {
       grey = image;
     } else {
-      return Error(Errc::kInvalidArgument, "unsupported image with " + std::to_string(image.channels()) + " channels");
+      return Error(Errc::kInvalidArgument,
+                   "unsupported image with " + std::to_string(image.channels()) + " channels");
     }
     if (grey.depth() == CV_16U) {
       grey.convertTo(grey, CV_8U, 1.0 / 257.0);
@@ -48,7 +49,8 @@ constexpr double kSaddleSmoothingSigmaPx = 1.2;
 // How far (px, per axis) a refinement window around a chessboard corner may reach before it meets a marker:
 // the nearest marker corner lies roughly diagonal from the chessboard corner, at distance d, so the clean
 // zone is |dx|, |dy| < d / sqrt(2).
-double MarkerClearancePx(const cv::Point2f& corner, const std::vector<std::vector<cv::Point2f>>& marker_corners) {
+double MarkerClearancePx(const cv::Point2f& corner,
+                         const std::vector<std::vector<cv::Point2f>>& marker_corners) {
   double nearest = std::numeric_limits<double>::max();
   for (const auto& marker : marker_corners) {
     for (const auto& p : marker) {
@@ -86,7 +88,8 @@ bool RefineSaddle(const cv::Mat& smoothed, int radius, Eigen::Vector2d* corner) 
       return false;  // too close to the image border for a full window
     }
     cv::getRectSubPix(smoothed, cv::Size(side, side),
-                      cv::Point2f(static_cast<float>(corner->x()), static_cast<float>(corner->y())), patch, CV_32F);
+                      cv::Point2f(static_cast<float>(corner->x()), static_cast<float>(corner->y())), patch,
+                      CV_32F);
     Eigen::Matrix<double, 6, 1> rhs = Eigen::Matrix<double, 6, 1>::Zero();
     for (std::size_t i = 0; i < basis.size(); ++i) {
       rhs += basis[i] * patch.at<float>(offsets[i].second + radius, offsets[i].first + radius);
@@ -150,9 +153,10 @@ Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoar
     }
   }
   if (detection.markers_found == 0) {
-    return Error(Errc::kNotFound, "no " + board.spec().dictionary +
-                                      " markers of the board found (wrong dictionary, or the board is not in the "
-                                      "image)");
+    return Error(Errc::kNotFound,
+                 "no " + board.spec().dictionary +
+                     " markers of the board found (wrong dictionary, or the board is not in the "
+                     "image)");
   }
   if (charuco_ids.empty()) {
     return Error(Errc::kNotFound, std::to_string(detection.markers_found) +
@@ -194,8 +198,9 @@ Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoar
       return Error(Errc::kInternal, std::string("corner refinement failed: ") + e.what());
     }
     if (ids.empty()) {
-      return Error(Errc::kNotFound, std::to_string(charuco_ids.size()) +
-                                        " ChArUco corners interpolated but none refined to a chessboard saddle");
+      return Error(Errc::kNotFound,
+                   std::to_string(charuco_ids.size()) +
+                       " ChArUco corners interpolated but none refined to a chessboard saddle");
     }
   }
 

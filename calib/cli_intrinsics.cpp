@@ -47,7 +47,8 @@ struct IntrinsicsArgs {
 int RunBoard(const BoardArgs& args) {
   auto files = WriteBoardFiles(args.out_dir, args.spec, args.margin_mm);
   if (!files.ok()) return Fail(files.error());
-  for (const auto& warning : files->warnings) std::fprintf(stderr, "camrig-calib: warning: %s\n", warning.c_str());
+  for (const auto& warning : files->warnings)
+    std::fprintf(stderr, "camrig-calib: warning: %s\n", warning.c_str());
   std::printf("wrote %s\nwrote %s\nwrote %s\n", files->yaml.c_str(), files->svg.c_str(), files->png.c_str());
   return 0;
 }
@@ -99,9 +100,11 @@ int RunIntrinsics(const IntrinsicsArgs& args) {
 
 void AddBoardCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<BoardArgs>();
-  CLI::App* cmd = app.add_subcommand("board", "Write a ChArUco board: board.yaml, a true-size SVG, a PNG preview");
+  CLI::App* cmd =
+      app.add_subcommand("board", "Write a ChArUco board: board.yaml, a true-size SVG, a PNG preview");
   cmd->add_option("--squares-x", args->spec.squares_x, "squares along the board's width")->required();
-  cmd->add_option("--squares-y", args->spec.squares_y, "squares along the board's height (rows; odd is safest)")
+  cmd->add_option("--squares-y", args->spec.squares_y,
+                  "squares along the board's height (rows; odd is safest)")
       ->required();
   cmd->add_option("--square-mm", args->spec.square_mm, "square side, mm")->required();
   cmd->add_option("--marker-mm", args->spec.marker_mm, "marker side, mm (< square)")->required();

@@ -23,13 +23,14 @@ Expected<double> ResidualVariance(ceres::Problem& problem) {
   const int dof = problem.NumResiduals() - free_parameters;
   if (dof <= 0) {
     return Error(Errc::kInvalidArgument, "covariance: " + std::to_string(problem.NumResiduals()) +
-                                             " residuals do not over-determine " + std::to_string(free_parameters) +
-                                             " parameters");
+                                             " residuals do not over-determine " +
+                                             std::to_string(free_parameters) + " parameters");
   }
   return 2.0 * cost / dof;
 }
 
-Expected<Eigen::MatrixXd> ScaledCovariance(ceres::Problem& problem, const std::vector<ParameterBlockRef>& blocks,
+Expected<Eigen::MatrixXd> ScaledCovariance(ceres::Problem& problem,
+                                           const std::vector<ParameterBlockRef>& blocks,
                                            double residual_variance) {
   ceres::Covariance::Options options;
   options.algorithm_type = ceres::DENSE_SVD;  // small problems; SVD reports rank deficiency reliably
@@ -53,7 +54,8 @@ Expected<Eigen::MatrixXd> ScaledCovariance(ceres::Problem& problem, const std::v
   Eigen::MatrixXd out(total, total);
   for (std::size_t i = 0; i < blocks.size(); ++i) {
     for (std::size_t j = i; j < blocks.size(); ++j) {
-      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> part(blocks[i].size, blocks[j].size);
+      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> part(blocks[i].size,
+                                                                                  blocks[j].size);
       if (!covariance.GetCovarianceBlock(blocks[i].values, blocks[j].values, part.data())) {
         return Error(Errc::kInternal, "covariance: block not computed");
       }

@@ -27,7 +27,8 @@ Expected<double> ResidualVariance(ceres::Problem& problem);
 
 // Joint covariance of `blocks` (in order; rows/cols concatenated), σ²-scaled. Errors when Ceres finds the
 // Jacobian rank-deficient (a parameter the data does not determine).
-Expected<Eigen::MatrixXd> ScaledCovariance(ceres::Problem& problem, const std::vector<ParameterBlockRef>& blocks,
+Expected<Eigen::MatrixXd> ScaledCovariance(ceres::Problem& problem,
+                                           const std::vector<ParameterBlockRef>& blocks,
                                            double residual_variance);
 
 }  // namespace camrig::calib

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -23,7 +24,8 @@ namespace {
 bool IsImageFile(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  static const std::set<std::string> kImageExtensions{".png", ".jpg", ".jpeg", ".tif", ".tiff", ".pgm", ".bmp"};
+  static const std::set<std::string> kImageExtensions{".png",  ".jpg", ".jpeg", ".tif",
+                                                      ".tiff", ".pgm", ".bmp"};
   return kImageExtensions.count(ext) > 0;
 }
 
@@ -70,7 +72,8 @@ struct ViewParameters {
 
 // Adds every (inlier) corner of the used views; returns the number of corners added.
 int BuildProblem(ceres::Problem* problem, const CharucoBoard& board, std::vector<ViewResult>& views,
-                 std::vector<ViewParameters>& poses, double* intrinsics, double* distortion, double huber_px) {
+                 std::vector<ViewParameters>& poses, double* intrinsics, double* distortion,
+                 double huber_px) {
   int corners = 0;
   for (std::size_t v = 0; v < views.size(); ++v) {
     if (!views[v].used) continue;
@@ -78,8 +81,9 @@ int BuildProblem(ceres::Problem* problem, const CharucoBoard& board, std::vector
       if (!views[v].inlier[i]) continue;
       const Eigen::Vector3d& point = board.CornersWorld()[static_cast<std::size_t>(views[v].ids[i])];
       ceres::LossFunction* loss = huber_px > 0 ? new ceres::HuberLoss(huber_px) : nullptr;
-      problem->AddResidualBlock(BoardReprojectionCost::Create(views[v].corners_px[i], point), loss, intrinsics,
-                                distortion, poses[v].rotation.data(), poses[v].translation.data());
+      problem->AddResidualBlock(BoardReprojectionCost::Create(views[v].corners_px[i], point), loss,
+                                intrinsics, distortion, poses[v].rotation.data(),
+                                poses[v].translation.data());
       ++corners;
     }
   }
@@ -104,13 +108,15 @@ Status Solve(ceres::Problem* problem) {
 
 // Residuals of every corner of every used view at the current parameters.
 void ComputeResiduals(const CharucoBoard& board, std::vector<ViewResult>& views,
-                      const std::vector<ViewParameters>& poses, const double* intrinsics, const double* distortion) {
+                      const std::vector<ViewParameters>& poses, const double* intrinsics,
+                      const double* distortion) {
   for (std::size_t v = 0; v < views.size(); ++v) {
     if (!views[v].used) continue;
     auto& view = views[v];
     view.residuals_px.assign(view.ids.size(), Eigen::Vector2d::Zero());
     for (std::size_t i = 0; i < view.ids.size(); ++i) {
-      const BoardReprojectionCost cost(view.corners_px[i], board.CornersWorld()[static_cast<std::size_t>(view.ids[i])]);
+      const BoardReprojectionCost cost(view.corners_px[i],
+                                       board.CornersWorld()[static_cast<std::size_t>(view.ids[i])]);
       double r[2] = {0, 0};
       if (cost(intrinsics, distortion, poses[v].rotation.data(), poses[v].translation.data(), r)) {
         view.residuals_px[i] = Eigen::Vector2d(r[0], r[1]);
@@ -130,7 +136,8 @@ Expected<std::vector<std::string>> ExpandImageInputs(const std::vector<std::stri
     if (std::filesystem::is_directory(input, ec)) {
       std::vector<std::string> files;
       for (const auto& entry : std::filesystem::directory_iterator(input, ec)) {
-        if (entry.is_regular_file() && IsImageFile(entry.path()) && entry.path().filename().string()[0] != '.') {
+        if (entry.is_regular_file() && IsImageFile(entry.path()) &&
+            entry.path().filename().string()[0] != '.') {
           files.push_back(entry.path().string());
         }
       }
@@ -145,12 +152,13 @@ Expected<std::vector<std::string>> ExpandImageInputs(const std::vector<std::stri
   return out;
 }
 
-std::vector<ViewObservation> DetectViews(const std::vector<std::string>& image_paths, const CharucoBoard& board,
-                                         const IntrinsicsOptions& options) {
+std::vector<ViewObservation> DetectViews(const std::vector<std::string>& image_paths,
+                                         const CharucoBoard& board, const IntrinsicsOptions& options) {
   std::vector<ViewObservation> views(image_paths.size());
   const unsigned hardware = std::max(1u, std::thread::hardware_concurrency());
-  const unsigned threads = std::min<unsigned>(options.threads > 0 ? static_cast<unsigned>(options.threads) : hardware,
-                                              static_cast<unsigned>(std::max<std::size_t>(1, image_paths.size())));
+  const unsigned threads =
+      std::min<unsigned>(options.threads > 0 ? static_cast<unsigned>(options.threads) : hardware,
+                         static_cast<unsigned>(std::max<std::size_t>(1, image_paths.size())));
   const bool show_progress = options.progress && isatty(STDERR_FILENO) != 0;
   std::atomic<std::size_t> next{0};
   std::atomic<std::size_t> done{0};
@@ -203,15 +211,16 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
     }
     result.views.push_back(std::move(view));
   }
-  const int usable = static_cast<int>(std::count_if(result.views.begin(), result.views.end(),
-                                                    [](const ViewResult& v) { return v.used; }));
+  const int usable = static_cast<int>(
+      std::count_if(result.views.begin(), result.views.end(), [](const ViewResult& v) { return v.used; }));
   if (usable < options.min_views) {
-    return Error(Errc::kInvalidArgument, "intrinsics: only " + std::to_string(usable) + " usable view(s) of " +
-                                             std::to_string(observations.size()) + " (need at least " +
-                                             std::to_string(options.min_views) + ")");
+    return Error(Errc::kInvalidArgument, "intrinsics: only " + std::to_string(usable) +
+                                             " usable view(s) of " + std::to_string(observations.size()) +
+                                             " (need at least " + std::to_string(options.min_views) + ")");
   }
   if (usable < options.recommended_views) {
-    result.warnings.push_back("only " + std::to_string(usable) + " views used; the paper recommends at least " +
+    result.warnings.push_back("only " + std::to_string(usable) +
+                              " views used; the paper recommends at least " +
                               std::to_string(options.recommended_views));
   }
 
@@ -225,16 +234,17 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
     for (std::size_t i = 0; i < view.ids.size(); ++i) {
       const Eigen::Vector3d& p = board.CornersWorld()[static_cast<std::size_t>(view.ids[i])];
       obj.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
-      img.emplace_back(static_cast<float>(view.corners_px[i].x()), static_cast<float>(view.corners_px[i].y()));
+      img.emplace_back(static_cast<float>(view.corners_px[i].x()),
+                       static_cast<float>(view.corners_px[i].y()));
     }
   }
   cv::Mat camera_matrix, dist_coeffs, std_intrinsics, std_extrinsics, per_view_errors;
   std::vector<cv::Mat> rvecs, tvecs;
   try {
-    result.opencv_rms_px = cv::calibrateCamera(
-        object_points, image_points, cv::Size(width, height), camera_matrix, dist_coeffs, rvecs, tvecs,
-        std_intrinsics, std_extrinsics, per_view_errors, 0,
-        cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
+    result.opencv_rms_px =
+        cv::calibrateCamera(object_points, image_points, cv::Size(width, height), camera_matrix, dist_coeffs,
+                            rvecs, tvecs, std_intrinsics, std_extrinsics, per_view_errors, 0,
+                            cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
   } catch (const cv::Exception& e) {
     return Error(Errc::kInternal, std::string("intrinsics: OpenCV first estimate failed: ") + e.what());
   }
@@ -269,7 +279,8 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
   // Robust joint refinement.
   {
     ceres::Problem problem;
-    BuildProblem(&problem, board, result.views, poses, intrinsics.data(), distortion.data(), options.huber_px);
+    BuildProblem(&problem, board, result.views, poses, intrinsics.data(), distortion.data(),
+                 options.huber_px);
     CAMRIG_RETURN_IF_ERROR(Solve(&problem));
   }
   // Outlier rejection against the robust solution's residual scale (median-based, so outliers do not
@@ -282,7 +293,8 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
   std::nth_element(norms.begin(), norms.begin() + static_cast<std::ptrdiff_t>(norms.size() / 2), norms.end());
   // For 2-D Gaussian residuals with per-axis σ the norm is Rayleigh: median = σ sqrt(2 ln 2).
   const double sigma = norms[norms.size() / 2] / std::sqrt(2.0 * std::log(2.0));
-  const double threshold = std::max(options.outlier_sigmas * sigma * std::sqrt(2.0), options.outlier_floor_px);
+  const double threshold =
+      std::max(options.outlier_sigmas * sigma * std::sqrt(2.0), options.outlier_floor_px);
   for (auto& view : result.views) {
     for (std::size_t i = 0; i < view.ids.size(); ++i) {
       if (view.residuals_px[i].norm() > threshold) {
@@ -293,11 +305,13 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
   }
 
   ceres::Problem problem;
-  const int corners = BuildProblem(&problem, board, result.views, poses, intrinsics.data(), distortion.data(), 0.0);
+  const int corners =
+      BuildProblem(&problem, board, result.views, poses, intrinsics.data(), distortion.data(), 0.0);
   CAMRIG_RETURN_IF_ERROR(Solve(&problem));
   CAMRIG_ASSIGN_OR_RETURN(const double variance, ResidualVariance(problem));
-  CAMRIG_ASSIGN_OR_RETURN(const Eigen::MatrixXd covariance,
-                          ScaledCovariance(problem, {{intrinsics.data(), 4}, {distortion.data(), 5}}, variance));
+  CAMRIG_ASSIGN_OR_RETURN(
+      const Eigen::MatrixXd covariance,
+      ScaledCovariance(problem, {{intrinsics.data(), 4}, {distortion.data(), 5}}, variance));
   ComputeResiduals(board, result.views, poses, intrinsics.data(), distortion.data());
 
   camera.fx = intrinsics[0];

@@ -25,10 +25,10 @@ struct IntrinsicsOptions {
   int min_views = 5;             // fewer usable views: error
   int recommended_views = 50;    // fewer: warning (the paper's minimum)
   double huber_px = 1.0;
-  double outlier_sigmas = 3.0;   // corners with residual > max(outlier_sigmas σ, outlier_floor_px) are dropped
+  double outlier_sigmas = 3.0;  // corners with residual > max(outlier_sigmas σ, outlier_floor_px) are dropped
   double outlier_floor_px = 1.0;
-  int threads = 0;               // detection threads; 0 = all cores
-  bool progress = true;          // progress line on stderr (only when stderr is a terminal)
+  int threads = 0;       // detection threads; 0 = all cores
+  bool progress = true;  // progress line on stderr (only when stderr is a terminal)
 };
 
 // One image's detection (or why it has none).
@@ -44,10 +44,10 @@ struct ViewResult {
   bool used = false;
   std::string skip_reason;  // why a view was not used
   int corners_detected = 0;
-  int corners_used = 0;      // after outlier rejection
-  double rms_px = 0;         // RMS residual norm of its inlier corners
-  Rigid3d cam_from_board;    // board = world frame
-  std::vector<int> ids;                      // detected corners ...
+  int corners_used = 0;    // after outlier rejection
+  double rms_px = 0;       // RMS residual norm of its inlier corners
+  Rigid3d cam_from_board;  // board = world frame
+  std::vector<int> ids;    // detected corners ...
   std::vector<Eigen::Vector2d> corners_px;
   std::vector<Eigen::Vector2d> residuals_px;  // ... projected - observed, final solution
   std::vector<bool> inlier;
@@ -58,7 +58,7 @@ struct IntrinsicsResult {
   std::vector<ViewResult> views;  // one per input, in input order
   std::vector<std::string> warnings;
   int corners_rejected = 0;
-  double opencv_rms_px = 0;                     // OpenCV's first estimate, for the report
+  double opencv_rms_px = 0;  // OpenCV's first estimate, for the report
   CameraIntrinsics opencv_intrinsics;
   std::map<std::string, double> opencv_stddev;  // OpenCV's own (overstated on 4.6) standard deviations
 };
@@ -68,8 +68,8 @@ struct IntrinsicsResult {
 Expected<std::vector<std::string>> ExpandImageInputs(const std::vector<std::string>& inputs);
 
 // Reads and detects every image on `options.threads` threads.
-std::vector<ViewObservation> DetectViews(const std::vector<std::string>& image_paths, const CharucoBoard& board,
-                                         const IntrinsicsOptions& options);
+std::vector<ViewObservation> DetectViews(const std::vector<std::string>& image_paths,
+                                         const CharucoBoard& board, const IntrinsicsOptions& options);
 
 // Calibrates from detections. Error when fewer than options.min_views views are usable.
 Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation>& views,

@@ -54,12 +54,13 @@ cv::Mat ResidualPlot(const IntrinsicsResult& result) {
   cv::line(plot, {origin.x, 20}, {origin.x, kSide - 20}, cv::Scalar(180, 180, 180));
   cv::circle(plot, origin, static_cast<int>(result.calibration.rms_px * scale), cv::Scalar(0, 160, 0), 1);
   for (std::size_t i = 0; i < residuals.size(); ++i) {
-    const cv::Point p(origin.x + static_cast<int>(std::lround(std::clamp(residuals[i].x(), -range, range) * scale)),
-                      origin.y + static_cast<int>(std::lround(std::clamp(residuals[i].y(), -range, range) * scale)));
+    const cv::Point p(
+        origin.x + static_cast<int>(std::lround(std::clamp(residuals[i].x(), -range, range) * scale)),
+        origin.y + static_cast<int>(std::lround(std::clamp(residuals[i].y(), -range, range) * scale)));
     cv::circle(plot, p, 1, inlier[i] ? cv::Scalar(120, 60, 0) : cv::Scalar(0, 0, 255), cv::FILLED);
   }
-  cv::putText(plot, "residual (px), +-" + Fixed(range) + " px; circle: RMS " +
-                        Fixed(result.calibration.rms_px),
+  cv::putText(plot,
+              "residual (px), +-" + Fixed(range) + " px; circle: RMS " + Fixed(result.calibration.rms_px),
               {10, 15}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0));
   // Histogram of residual norms, 40 bins up to `range`.
   constexpr int kBins = 40;
@@ -72,7 +73,8 @@ cv::Mat ResidualPlot(const IntrinsicsResult& result) {
   const int peak = std::max(1, *std::max_element(bins.begin(), bins.end()));
   const int x0 = kSide + 20, width = kSide - 40, base = kSide - 30;
   for (int b = 0; b < kBins; ++b) {
-    const int h = static_cast<int>((base - 40) * static_cast<double>(bins[static_cast<std::size_t>(b)]) / peak);
+    const int h =
+        static_cast<int>((base - 40) * static_cast<double>(bins[static_cast<std::size_t>(b)]) / peak);
     cv::rectangle(plot, {x0 + b * width / kBins, base - h}, {x0 + (b + 1) * width / kBins - 1, base},
                   cv::Scalar(120, 60, 0), cv::FILLED);
   }
@@ -103,8 +105,9 @@ cv::Mat CoveragePlot(const IntrinsicsResult& result, const CoverageMap& coverage
   for (const auto& view : result.views) {
     for (std::size_t i = 0; i < view.corners_px.size(); ++i) {
       if (!view.used || !view.inlier[i]) continue;
-      cv::circle(plot, cv::Point(static_cast<int>(view.corners_px[i].x() * scale),
-                                 static_cast<int>(view.corners_px[i].y() * scale)),
+      cv::circle(plot,
+                 cv::Point(static_cast<int>(view.corners_px[i].x() * scale),
+                           static_cast<int>(view.corners_px[i].y() * scale)),
                  1, cv::Scalar(120, 60, 0), cv::FILLED);
     }
   }
@@ -134,7 +137,9 @@ CoverageMap ComputeCoverage(const IntrinsicsResult& result, int cells_x, int cel
   const struct {
     const char* name;
     int cx, cy;
-  } corners[] = {{"top-left", 0, 0}, {"top-right", cells_x - 1, 0}, {"bottom-left", 0, cells_y - 1},
+  } corners[] = {{"top-left", 0, 0},
+                 {"top-right", cells_x - 1, 0},
+                 {"bottom-left", 0, cells_y - 1},
                  {"bottom-right", cells_x - 1, cells_y - 1}};
   for (const auto& corner : corners) {
     if (map.counts[static_cast<std::size_t>(corner.cy * cells_x + corner.cx)] == 0) {
@@ -182,8 +187,9 @@ Status WriteIntrinsicsReport(const std::string& dir, const IntrinsicsResult& res
        << "RMS reprojection error " << Fixed(result.calibration.rms_px) << " px (OpenCV first estimate "
        << Fixed(result.opencv_rms_px) << " px)\n\n"
        << "parameter      value            stddev (camrig)   stddev (OpenCV)\n";
-  const double values[] = {c.fx, c.fy, c.cx, c.cy, c.distortion[0], c.distortion[1], c.distortion[2],
-                           c.distortion[3], c.distortion[4]};
+  const double values[] = {
+      c.fx,           c.fy, c.cx, c.cy, c.distortion[0], c.distortion[1], c.distortion[2], c.distortion[3],
+      c.distortion[4]};
   for (std::size_t i = 0; i < IntrinsicParameterNames().size(); ++i) {
     const std::string name = IntrinsicParameterNames()[i];
     char line[160];

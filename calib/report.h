@@ -1,7 +1,7 @@
 // The evidence of an intrinsic calibration (`camrig-calib intrinsics --report DIR`): per-image RMS and corner
-// counts (views.csv, report.txt), a residual plot (residuals.png) and a coverage map of where the corners fell
-// (coverage.png), with warnings when the image corners were not covered or fewer views than recommended were
-// used.
+// counts (views.csv, report.txt), a residual plot (residuals.png) and a coverage map of where the corners
+// fell (coverage.png), with warnings when the image corners were not covered or fewer views than recommended
+// were used.
 #pragma once
 
 #include <string>
@@ -14,8 +14,8 @@ namespace camrig::calib {
 
 struct CoverageMap {
   int cells_x = 0, cells_y = 0;
-  std::vector<int> counts;                  // inlier corners per cell, row-major from the top-left
-  std::vector<std::string> empty_corners;   // "top-left", ... image corner cells without any corner
+  std::vector<int> counts;                 // inlier corners per cell, row-major from the top-left
+  std::vector<std::string> empty_corners;  // "top-left", ... image corner cells without any corner
   int empty_cells = 0;
 };
 

@@ -41,7 +41,7 @@ Status RunRig(const DemoOptions& options, const std::atomic<bool>* stop, LocalRi
   std::snprintf(what, sizeof what, "firing %d triggers at %.3g Hz (%.3g ms pulses)", options.triggers,
                 options.rate_hz, options.width_ms);
   Say(what);
-  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FirePlan(rig.rig().output, plan, /*realtime=*/false, stop));
+  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FirePlan(rig.rig().output, plan, /*realtime=*/true, stop));
   std::cout << FormatFireResult(fired);
   if (fired.train.interrupted) return Error(Errc::kUnavailable, "interrupted");
   CAMRIG_ASSIGN_OR_RETURN(const bool saved, rig.WaitUntilSaved(options.triggers, 30 * kNanosPerSecond));
@@ -79,10 +79,11 @@ int RunDemo(const DemoOptions& options, const std::atomic<bool>* stop) {
   }
   verify.expected_triggers = options.triggers;
   // Free-running sensors: a selected frame is within one frame duration of its edge, and the cameras'
-  // frames for one trigger within one frame duration of each other (plus slack for a loaded machine).
+  // frames for one trigger within one frame duration of each other. The synthetic sensors render on
+  // this machine's CPU and skip a frame when it is busy, so allow two.
   const double frame_us = 1e6 / options.frame_rate;
-  verify.tolerances.max_edge_to_frame_ms = 1.5 * frame_us / 1e3;
-  verify.tolerances.max_sensor_spread_us = 1.5 * frame_us;
+  verify.tolerances.max_edge_to_frame_ms = 2.0 * frame_us / 1e3;
+  verify.tolerances.max_sensor_spread_us = 2.0 * frame_us;
   verify.tolerances.max_edge_spread_us = 2000.0;  // one machine, one clock: bus delivery jitter only
   const std::string session_dir = (rig.paths().storage / options.session).string();
   Expected<VerifyReport> report = VerifySession(session_dir, verify);

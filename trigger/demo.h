@@ -18,8 +18,8 @@ struct DemoOptions {
   double width_ms = 20.0;
   int width = 820;  // per camera; the Pi v2 sensor (3280x2464) binned by 4
   int height = 616;
-  double frame_rate = 10.0;
-  double ready_timeout_s = 60.0;
+  double frame_rate = 5.0;  // the synthetic sensors render on this machine's CPU: 4 of them fit on 2 cores
+  double ready_timeout_s = 240.0;  // building the synthetic scenes takes a while on a loaded 2-core machine
   bool verbose = false;
 };
 

@@ -12,6 +12,10 @@ namespace camrig {
 RealtimeSetup EnterRealtime() {
   RealtimeSetup setup;
   setup.requested = true;
+  setup.previous_policy = sched_getscheduler(0);
+  sched_param previous{};
+  sched_getparam(0, &previous);
+  setup.previous_priority = previous.sched_priority;
   sched_param param{};
   param.sched_priority = 50;
   if (sched_setscheduler(0, SCHED_FIFO, &param) == 0) {
@@ -28,16 +32,32 @@ RealtimeSetup EnterRealtime() {
   return setup;
 }
 
+void LeaveRealtime(const RealtimeSetup& setup) {
+  if (setup.locked) munlockall();
+  if (setup.fifo) {
+    sched_param param{};
+    param.sched_priority = setup.previous_priority;
+    sched_setscheduler(0, setup.previous_policy, &param);
+  }
+}
+
 Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, bool realtime,
                               const std::atomic<bool>* stop, Nanos lead) {
   CAMRIG_RETURN_IF_ERROR(ValidatePulsePlan(plan));
   FireResult result;
   if (realtime) result.realtime = EnterRealtime();
-  CAMRIG_ASSIGN_OR_RETURN(std::unique_ptr<OutputLine> output, OpenOutputLine(line));
+  Expected<std::unique_ptr<OutputLine>> output = OpenOutputLine(line);
+  if (!output.ok()) {
+    LeaveRealtime(result.realtime);
+    return std::move(output).error();
+  }
   MonotonicWaiter waiter(stop);
   result.start = MonotonicNow() + lead;
   const std::vector<LevelChange> schedule = BuildSchedule(plan, result.start);
-  CAMRIG_ASSIGN_OR_RETURN(result.train, RunSchedule(*output, waiter, schedule));
+  Expected<PulseTrainResult> train = RunSchedule(**output, waiter, schedule);
+  LeaveRealtime(result.realtime);
+  if (!train.ok()) return std::move(train).error();
+  result.train = std::move(train).value();
   result.error_us = SummarizeDriveErrors(result.train.drives);
   std::vector<DriveRecord> rising;
   for (const DriveRecord& d : result.train.drives) {

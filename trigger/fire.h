@@ -16,10 +16,15 @@ struct RealtimeSetup {
   bool fifo = false;    // SCHED_FIFO granted
   bool locked = false;  // mlockall granted
   std::string note;     // what was refused and why
+  int previous_policy = 0;
+  int previous_priority = 0;
 };
 
 // Tries SCHED_FIFO (priority 50) and mlockall(MCL_CURRENT | MCL_FUTURE); never fails.
 RealtimeSetup EnterRealtime();
+// Back to the policy before EnterRealtime() and unlocks memory: only the pulse train runs real-time,
+// not what the caller does afterwards (verifying, decoding images).
+void LeaveRealtime(const RealtimeSetup& setup);
 
 struct FireResult {
   PulseTrainResult train;

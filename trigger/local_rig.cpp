@@ -134,8 +134,9 @@ std::string LocalRig::NodeConfigYaml(std::size_t index) const {
     << "  exposure_us: 5000\n"
     << "  synthetic:\n"
     << "    scene: speckle\n"
-    << "    speckle: {seed: 2020, region_mm: [0, 0, " << kLocalPlaneWidthMm << ", " << kLocalPlaneHeightMm
-    << "]}\n"
+    << "    # dots 3-6 px across at this scale, as DIC wants them\n"
+    << "    speckle: {seed: 2020, density_per_mm2: 0.6, dot_radius_mm: [0.3, 0.6], region_mm: [0, 0, "
+    << kLocalPlaneWidthMm << ", " << kLocalPlaneHeightMm << "]}\n"
     << "    # the known truth: a uniform drift plus a shear band through the middle of the plane\n"
     << "    displacement:\n"
     << "      translation_mm_per_s: [0.5, 0.0]\n"

@@ -43,7 +43,7 @@ struct LocalRigOptions {
   std::string format = "png";  // png | tiff | pgm
   int png_compression = 1;
   std::string log_level = "info";
-  double ready_timeout_s = 60.0;
+  double ready_timeout_s = 240.0;  // building the synthetic scenes takes a while on a loaded 2-core machine
 };
 
 struct LocalRigPaths {

@@ -455,7 +455,12 @@ Expected<VerifyReport> VerifySession(const std::string& session_dir, const Verif
     const fs::path spool_session = fs::path(spool) / report.session;
     if (!fs::is_directory(spool_session, ec)) continue;
     for (const auto& entry : fs::recursive_directory_iterator(spool_session, ec)) {
-      if (entry.is_regular_file()) {
+      const std::string name = entry.path().filename().string();
+      if (!entry.is_regular_file() || name.empty() || name.front() == '.') continue;
+      if (name == "manifest.json") {
+        // Written there while the share looked unavailable; the frames are what must not stay behind.
+        report.notes.push_back(entry.path().string() + ": a manifest in the spool (storage was unavailable once)");
+      } else {
         report.problems.push_back(entry.path().string() + ": left in the spool");
       }
     }

@@ -64,10 +64,12 @@ void ExpectAppearanceMatchesOpenCv(const CharucoBoardSpec& spec) {
       const double y_cv = (v + 0.5) / kPixelsPerMm;
       // Skip pixels next to any edge (square, marker or cell), where rasterisation rules may differ.
       const double margin = 1.5 / kPixelsPerMm;
-      if (DistanceToGrid(x_cv, spec.square_mm) < margin || DistanceToGrid(y_cv, spec.square_mm) < margin) continue;
+      if (DistanceToGrid(x_cv, spec.square_mm) < margin || DistanceToGrid(y_cv, spec.square_mm) < margin)
+        continue;
       const double mx = std::fmod(x_cv, spec.square_mm) - inset;
       const double my = std::fmod(y_cv, spec.square_mm) - inset;
-      if (DistanceToGrid(mx + cell * 100, cell) < margin || DistanceToGrid(my + cell * 100, cell) < margin) continue;
+      if (DistanceToGrid(mx + cell * 100, cell) < margin || DistanceToGrid(my + cell * 100, cell) < margin)
+        continue;
       const Eigen::Vector3d world = board->WorldFromOpenCvBoard() * Eigen::Vector3d(x_cv, y_cv, 0);
       const float ours = board->IntensityAt(world.x(), world.y());
       const float theirs = drawn.at<std::uint8_t>(v, u) / 255.0f;
@@ -79,10 +81,16 @@ void ExpectAppearanceMatchesOpenCv(const CharucoBoardSpec& spec) {
   EXPECT_EQ(mismatched, 0) << "of " << compared << " pixels compared";
 }
 
-TEST(CharucoBoard, AppearanceEqualsOpenCvDrawingOddRows) { ExpectAppearanceMatchesOpenCv(Spec(7, 5)); }
-TEST(CharucoBoard, AppearanceEqualsOpenCvDrawingEvenRows) { ExpectAppearanceMatchesOpenCv(Spec(6, 4)); }
+TEST(CharucoBoard, AppearanceEqualsOpenCvDrawingOddRows) {
+  ExpectAppearanceMatchesOpenCv(Spec(7, 5));
+}
+TEST(CharucoBoard, AppearanceEqualsOpenCvDrawingEvenRows) {
+  ExpectAppearanceMatchesOpenCv(Spec(6, 4));
+}
 #if CAMRIG_OPENCV_OBJDETECT_ARUCO && (CV_VERSION_MAJOR > 4 || CV_VERSION_MINOR >= 8)
-TEST(CharucoBoard, AppearanceEqualsOpenCvDrawingLegacyEvenRows) { ExpectAppearanceMatchesOpenCv(Spec(6, 4, true)); }
+TEST(CharucoBoard, AppearanceEqualsOpenCvDrawingLegacyEvenRows) {
+  ExpectAppearanceMatchesOpenCv(Spec(6, 4, true));
+}
 #endif
 
 TEST(CharucoBoard, LegacyLayoutDiffersOnlyForEvenRows) {
@@ -142,7 +150,8 @@ TEST(CharucoBoard, CornersEqualOpenCvChessboardCornersAfterFrameConversion) {
     for (int id = 0; id < board->num_corners(); ++id) {
       const auto& p = cv_corners[static_cast<std::size_t>(id)];
       const Eigen::Vector3d expected = world_from_cv * Eigen::Vector3d(p.x, p.y, p.z);
-      EXPECT_LT((board->CornersWorld()[static_cast<std::size_t>(id)] - expected).norm(), 1e-4) << "corner " << id;
+      EXPECT_LT((board->CornersWorld()[static_cast<std::size_t>(id)] - expected).norm(), 1e-4)
+          << "corner " << id;
     }
   }
 }
@@ -227,8 +236,10 @@ TEST_F(BoardYaml, ErrorsNameFileLineAndKey) {
   };
   const Case cases[] = {
       {base + "dictionary: DICT_9X9_1\n", "dictionary", ":5"},
-      {"squares_x: seven\nsquares_y: 5\nsquare_mm: 10\nmarker_mm: 7\ndictionary: DICT_5X5_100\n", "squares_x", ":1"},
-      {"squares_x: 7\nsquares_y: 5\nsquare_mm: 10\nmarker_mm: 12\ndictionary: DICT_5X5_100\n", "marker_mm", ":4"},
+      {"squares_x: seven\nsquares_y: 5\nsquare_mm: 10\nmarker_mm: 7\ndictionary: DICT_5X5_100\n", "squares_x",
+       ":1"},
+      {"squares_x: 7\nsquares_y: 5\nsquare_mm: 10\nmarker_mm: 12\ndictionary: DICT_5X5_100\n", "marker_mm",
+       ":4"},
       {base + "dictionary: DICT_5X5_100\nsquare_size: 3\n", "square_size", ""},
       {"squares_x: 7\nsquares_y: 5\nsquare_mm: 10\ndictionary: DICT_5X5_100\n", "marker_mm", ""},
   };

@@ -48,8 +48,8 @@ class CliIntrinsics : public ::testing::Test {
 
 TEST_F(CliIntrinsics, BoardWritesYamlTrueSizeSvgAndPreviewAndWarnsAboutEvenRows) {
   ::testing::internal::CaptureStderr();
-  const int code = Run({"board", "--squares-x", "7", "--squares-y", "6", "--square-mm", "25", "--marker-mm", "18",
-                        "--dictionary", "DICT_5X5_100", "--margin-mm", "10", "--out", Path("out")});
+  const int code = Run({"board", "--squares-x", "7", "--squares-y", "6", "--square-mm", "25", "--marker-mm",
+                        "18", "--dictionary", "DICT_5X5_100", "--margin-mm", "10", "--out", Path("out")});
   const std::string err = ::testing::internal::GetCapturedStderr();
   ASSERT_EQ(code, 0) << err;
   EXPECT_NE(err.find("even number of rows"), std::string::npos) << err;
@@ -70,8 +70,8 @@ TEST_F(CliIntrinsics, BoardWritesYamlTrueSizeSvgAndPreviewAndWarnsAboutEvenRows)
 
 TEST_F(CliIntrinsics, OddRowBoardHasNoLayoutWarning) {
   ::testing::internal::CaptureStderr();
-  const int code = Run({"board", "--squares-x", "9", "--squares-y", "7", "--square-mm", "20", "--marker-mm", "14",
-                        "--out", Path("odd")});
+  const int code = Run({"board", "--squares-x", "9", "--squares-y", "7", "--square-mm", "20", "--marker-mm",
+                        "14", "--out", Path("odd")});
   const std::string err = ::testing::internal::GetCapturedStderr();
   ASSERT_EQ(code, 0) << err;
   EXPECT_EQ(err.find("even number of rows"), std::string::npos) << err;
@@ -96,8 +96,8 @@ TEST_F(CliIntrinsics, BadInputExitsWithTwoAndNamesTheProblem) {
 
   // A bad board spec and an unknown dictionary are bad input too.
   ::testing::internal::CaptureStderr();
-  code = Run({"board", "--squares-x", "5", "--squares-y", "5", "--square-mm", "10", "--marker-mm", "12", "--out",
-              Path("b")});
+  code = Run({"board", "--squares-x", "5", "--squares-y", "5", "--square-mm", "10", "--marker-mm", "12",
+              "--out", Path("b")});
   err = ::testing::internal::GetCapturedStderr();
   EXPECT_EQ(code, 2);
   EXPECT_NE(err.find("marker_mm"), std::string::npos) << err;
@@ -109,8 +109,8 @@ TEST_F(CliIntrinsics, BadInputExitsWithTwoAndNamesTheProblem) {
   EXPECT_NE(err.find("DICT_5X5"), std::string::npos) << err;
 
   // Images that hold no board: too few usable views, listed.
-  ASSERT_EQ(Run({"board", "--squares-x", "5", "--squares-y", "5", "--square-mm", "10", "--marker-mm", "7", "--out",
-                 Path("b")}),
+  ASSERT_EQ(Run({"board", "--squares-x", "5", "--squares-y", "5", "--square-mm", "10", "--marker-mm", "7",
+                 "--out", Path("b")}),
             0);
   std::filesystem::create_directories(Path("img"));
   for (int i = 0; i < 3; ++i) {
@@ -140,9 +140,11 @@ TEST(BoardPrint, SvgRectanglesAreTheAnalyticBoard) {
   const int h = static_cast<int>((board->height_mm() + 2 * kMargin) / kStep);
   cv::Mat painted(h, w, CV_8UC1, cv::Scalar(128));
   const std::regex rect(
-      "<rect x=\"([0-9.]+)\" y=\"([0-9.]+)\" width=\"([0-9.]+)\" height=\"([0-9.]+)\" fill=\"#(000000|ffffff)\"/>");
+      "<rect x=\"([0-9.]+)\" y=\"([0-9.]+)\" width=\"([0-9.]+)\" height=\"([0-9.]+)\" "
+      "fill=\"#(000000|ffffff)\"/>");
   int rects = 0;
-  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), rect); it != std::sregex_iterator(); ++it, ++rects) {
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), rect); it != std::sregex_iterator();
+       ++it, ++rects) {
     const double x = std::stod((*it)[1]), y = std::stod((*it)[2]);
     const double rw = std::stod((*it)[3]), rh = std::stod((*it)[4]);
     const std::uint8_t value = (*it)[5] == "000000" ? 0 : 255;

@@ -56,7 +56,8 @@ const std::vector<RenderedView>& SharpViews() {
     for (int k = 0; k < 4; ++k) {
       const Rigid3d look = LookAtPlane(centre + offsets[k], centre + Eigen::Vector3d(1.3 * k, -0.9 * k, 0));
       Rigid3d roll;
-      roll.rotation = Eigen::AngleAxisd(rolls_deg[k] * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      roll.rotation =
+          Eigen::AngleAxisd(rolls_deg[k] * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
       RenderOptions options;
       options.supersample = 6;
       options.background = 0.5f;
@@ -108,8 +109,8 @@ ErrorStats Measure(const DetectionOptions& options) {
 
 TEST(DetectionAccuracy, SharpRendersWithin005PxRmsOfTruth) {
   const ErrorStats stats = Measure({});
-  std::printf("refined corners: %d, RMS %.4f px, max %.4f px, bias (%.4f, %.4f) px\n", stats.corners, stats.rms,
-              stats.max, stats.bias.x(), stats.bias.y());
+  std::printf("refined corners: %d, RMS %.4f px, max %.4f px, bias (%.4f, %.4f) px\n", stats.corners,
+              stats.rms, stats.max, stats.bias.x(), stats.bias.y());
   EXPECT_GE(stats.corners, 4 * 40);  // 48 inner corners per view, nearly all found
   EXPECT_LT(stats.rms, 0.05);
   EXPECT_LT(stats.bias.norm(), 0.01);
@@ -121,10 +122,11 @@ TEST(DetectionAccuracy, OpenCvInterpolationOffsetIsMeasuredAndRemoved) {
   const ErrorStats stats = Measure(raw);
   const Eigen::Vector2d offset = OpenCvCharucoCornerOffsetPx();
   const Eigen::Vector2d opencv_shift = stats.bias + offset;  // what OpenCV itself returned
-  std::printf("OpenCV %s raw interpolated corners: shift (%.4f, %.4f) px measured, (%.2f, %.2f) px removed; "
-              "after removal bias (%.4f, %.4f), RMS %.4f px\n",
-              CV_VERSION, opencv_shift.x(), opencv_shift.y(), offset.x(), offset.y(), stats.bias.x(),
-              stats.bias.y(), stats.rms);
+  std::printf(
+      "OpenCV %s raw interpolated corners: shift (%.4f, %.4f) px measured, (%.2f, %.2f) px removed; "
+      "after removal bias (%.4f, %.4f), RMS %.4f px\n",
+      CV_VERSION, opencv_shift.x(), opencv_shift.y(), offset.x(), offset.y(), stats.bias.x(), stats.bias.y(),
+      stats.rms);
   // The shim's correction for this version must match what this version does.
   EXPECT_LT(stats.bias.norm(), 0.05) << "OpenCvCharucoCornerOffsetPx() is wrong for OpenCV " << CV_VERSION;
 }
@@ -133,7 +135,8 @@ TEST(DetectionErrors, WrongDictionaryIsAnError) {
   const CharucoBoard wrong = TestBoard("DICT_4X4_50");
   auto detection = DetectCharuco(SharpViews()[0].image, wrong);
   ASSERT_FALSE(detection.ok());
-  EXPECT_NE(detection.error().message().find("DICT_4X4_50"), std::string::npos) << detection.error().message();
+  EXPECT_NE(detection.error().message().find("DICT_4X4_50"), std::string::npos)
+      << detection.error().message();
 }
 
 TEST(DetectionErrors, BoardNotInImageIsAnError) {

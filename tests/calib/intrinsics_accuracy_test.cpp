@@ -56,8 +56,8 @@ std::vector<Rigid3d> VariedPoses(int count, std::uint32_t seed) {
     const double distance = 230 + 70 * unit(rng);
     const Eigen::Vector3d look_at = centre + Eigen::Vector3d(40 * unit(rng), 30 * unit(rng), 0);
     const Eigen::Vector3d position =
-        look_at + distance * Eigen::Vector3d(std::sin(tilt) * std::cos(azimuth), std::sin(tilt) * std::sin(azimuth),
-                                             std::cos(tilt));
+        look_at + distance * Eigen::Vector3d(std::sin(tilt) * std::cos(azimuth),
+                                             std::sin(tilt) * std::sin(azimuth), std::cos(tilt));
     Rigid3d turn;  // roll about the optical axis and a pan/tilt that moves the board across the image
     turn.rotation = (Eigen::AngleAxisd(0.5 * unit(rng), Eigen::Vector3d::UnitZ()) *
                      Eigen::AngleAxisd(0.2 * unit(rng), Eigen::Vector3d::UnitX()) *
@@ -133,11 +133,12 @@ TEST(IntrinsicsAccuracy, FortyEightViewsFocalWithin0p1PercentPrincipalPointWithi
   std::printf("views %d, corners %d (rejected %d), RMS %.4f px (OpenCV first estimate %.4f px)\n",
               result->calibration.views_used, result->calibration.corners_used, result->corners_rejected,
               result->calibration.rms_px, result->opencv_rms_px);
-  std::printf("fx %.4f (truth %.4f, err %.4f %%, sd %.4f)  fy %.4f (truth %.4f, err %.4f %%, sd %.4f)\n", got.fx,
-              truth.fx, 100 * (got.fx - truth.fx) / truth.fx, sd.at("fx"), got.fy, truth.fy,
+  std::printf("fx %.4f (truth %.4f, err %.4f %%, sd %.4f)  fy %.4f (truth %.4f, err %.4f %%, sd %.4f)\n",
+              got.fx, truth.fx, 100 * (got.fx - truth.fx) / truth.fx, sd.at("fx"), got.fy, truth.fy,
               100 * (got.fy - truth.fy) / truth.fy, sd.at("fy"));
-  std::printf("cx %.4f (truth %.4f, err %.4f px, sd %.4f)  cy %.4f (truth %.4f, err %.4f px, sd %.4f)\n", got.cx,
-              truth.cx, got.cx - truth.cx, sd.at("cx"), got.cy, truth.cy, got.cy - truth.cy, sd.at("cy"));
+  std::printf("cx %.4f (truth %.4f, err %.4f px, sd %.4f)  cy %.4f (truth %.4f, err %.4f px, sd %.4f)\n",
+              got.cx, truth.cx, got.cx - truth.cx, sd.at("cx"), got.cy, truth.cy, got.cy - truth.cy,
+              sd.at("cy"));
   for (std::size_t i = 0; i < 5; ++i) {
     std::printf("%s %.6f (truth %.6f, sd %.6f)\n", IntrinsicParameterNames()[4 + i], got.distortion[i],
                 truth.distortion[i], sd.at(IntrinsicParameterNames()[4 + i]));
@@ -157,8 +158,11 @@ TEST(IntrinsicsAccuracy, FortyEightViewsFocalWithin0p1PercentPrincipalPointWithi
 }
 
 TEST(IntrinsicsUncertainty, PredictedStddevMatchesScatterOverRepeatedNoisyRenders) {
-  // Same 20 poses, new noise each repetition (2 % noise so that noise, not the renderer's deterministic
-  // residual, dominates the corner error, as the covariance assumes).
+  // Same 20 poses, new noise each repetition. The covariance assumes independent corner errors; the scatter
+  // over repetitions sees only the part that changes with the noise. At 4x supersampling the renderer and
+  // detector leave a deterministic ~0.017 px per corner (measured: 2 % noise gives 0.0225 px total against
+  // 0.0144 px noise-driven), so the noise is set to 8 % (0.059 px noise-driven per corner) to make the
+  // noise dominate, as it does in real images.
   constexpr int kRepetitions = 20;
   std::vector<cv::Mat> irradiance;
   for (const Rigid3d& pose : VariedPoses(20, 99)) irradiance.push_back(Irradiance(pose));
@@ -167,7 +171,8 @@ TEST(IntrinsicsUncertainty, PredictedStddevMatchesScatterOverRepeatedNoisyRender
   for (int rep = 0; rep < kRepetitions; ++rep) {
     std::vector<ViewObservation> views;
     for (std::size_t i = 0; i < irradiance.size(); ++i) {
-      views.push_back(Observe(Finish(irradiance[i], 0.02, 1000 + 100 * static_cast<std::uint64_t>(rep) + i), "v"));
+      views.push_back(
+          Observe(Finish(irradiance[i], 0.08, 1000 + 100 * static_cast<std::uint64_t>(rep) + i), "v"));
     }
     auto result = CalibrateIntrinsics(views, IntrinsicsBoard(), QuietOptions());
     ASSERT_TRUE(result.ok()) << result.error().message();

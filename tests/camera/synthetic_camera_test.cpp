@@ -4,9 +4,12 @@
 
 #include <gtest/gtest.h>
 #include <poll.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "camera/backends.h"
@@ -356,6 +359,50 @@ camera:
   EXPECT_LT(lo, 10);
   EXPECT_GT(hi, 150);
 }
+
+#ifdef CAMRIG_WITH_BOARD
+// scene: charuco reads the board file relative to the node config; the frame shows the board's corners
+// where ProjectBoardCorners says (a white square's centre is bright, a black one's dark).
+TEST(SyntheticCamera, CharucoSceneFromBoardFile) {
+  const auto dir = std::filesystem::temp_directory_path() / ("camrig_synth_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  CharucoBoardSpec spec;
+  spec.squares_x = 5;
+  spec.squares_y = 4;
+  spec.square_mm = 30;
+  spec.marker_mm = 22;
+  ASSERT_TRUE(WriteBoardYaml((dir / "board.yaml").string(), spec).ok());
+  const std::string node_yaml = (dir / "node.yaml").string();
+  std::ofstream(node_yaml) << "camera:\n  width: 400\n  height: 300\n  synthetic:\n    scene: charuco\n"
+                              "    board: board.yaml\n    noise_sigma: 0\n";
+  auto root = LoadYamlFile(node_yaml);
+  ASSERT_TRUE(root.ok());
+  CameraSettings settings;
+  ASSERT_TRUE(ParseCameraSettings(*root->Child("camera"), &settings).ok());
+  auto source = SyntheticFrameSource::Create(settings);
+  ASSERT_TRUE(source.ok()) << source.error().message();
+  cv::Mat frame;
+  ASSERT_TRUE((*source)->Render(0, 1, &frame).ok());
+  const Scene& scene = (*source)->scene();
+  const double s = spec.square_mm;
+  // Square (row 0 from the top, col 0) is black, (0, 1) white; row 0 spans y in [90, 120] mm.
+  const auto pixel_at = [&](double x, double y) {
+    const auto p = ProjectToPixel(scene.camera, scene.cam_from_world * Eigen::Vector3d(x, y, 0));
+    return frame.at<std::uint8_t>(static_cast<int>(std::lround(p->y())),
+                                  static_cast<int>(std::lround(p->x())));
+  };
+  EXPECT_LT(pixel_at(0.5 * s, 3.5 * s), 30);
+  EXPECT_GT(pixel_at(1.5 * s + 0.45 * s, 3.5 * s + 0.45 * s), 225);  // white corner of a marker square
+  std::filesystem::remove_all(dir);
+
+  auto missing = Settings("camera: {synthetic: {scene: charuco, board: /nonexistent/board.yaml}}");
+  ASSERT_TRUE(missing.ok());
+  auto camera = OpenCamera(*missing);
+  ASSERT_FALSE(camera.ok());
+  EXPECT_NE(camera.error().message().find("camera.synthetic.board"), std::string::npos)
+      << camera.error().message();
+}
+#endif
 
 }  // namespace
 }  // namespace camrig
