@@ -14,13 +14,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
-#include <atomic>
 #include <map>
-#include <string>
 #include <mutex>
+#include <string>
 #include <thread>
 
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
@@ -110,10 +110,11 @@ Status BusDelivery(const fs::path& root, int subscribers, int pulses) {
   }
   // 50 Hz keeps each subscriber's datagram queue (10 deep) far from full.
   CAMRIG_ASSIGN_OR_RETURN(const PulsePlan plan, MakePulsePlan(pulses, 50.0, 5.0));
-  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FirePlan(line, plan, /*realtime=*/false, nullptr));
+  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FirePlan(line, plan, /*realtime=*/true, nullptr));
   std::vector<double> latencies_us;
   Nanos value = 0;
-  while (read(pipe_fds[0], &value, sizeof value) == static_cast<ssize_t>(sizeof value)) latencies_us.push_back(value / 1e3);
+  while (read(pipe_fds[0], &value, sizeof value) == static_cast<ssize_t>(sizeof value))
+    latencies_us.push_back(value / 1e3);
   close(pipe_fds[0]);
   int incomplete = 0;
   for (const pid_t pid : children) {
@@ -214,7 +215,8 @@ Status NodeLatency(const fs::path& root, const std::string& node_binary, int row
     if (!armed.ok) return Error(Errc::kUnavailable, "arming " + armed.node.name + ": " + armed.message);
   }
   CAMRIG_ASSIGN_OR_RETURN(const PulsePlan plan, MakePulsePlan(triggers, 2.0, 20.0));
-  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FirePlan(rig.rig().output, plan, false, nullptr));
+  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired,
+                          FirePlan(rig.rig().output, plan, /*realtime=*/true, nullptr));
   CAMRIG_ASSIGN_OR_RETURN(const bool saved, rig.WaitUntilSaved(triggers, 60 * kNanosPerSecond));
   watcher.Stop();
   rig.Stop(10 * kNanosPerSecond);

@@ -240,7 +240,8 @@ void SyntheticCamera::SensorLoop(Nanos start_time) {
     std::lock_guard lock(mutex_);
     next_nominal = start_time + phase_;
   }
-  std::normal_distribution<double> jitter(0.0, static_cast<double>(config_.sensor.jitter_ns));
+  // (sigma must be > 0 for the distribution; it is only drawn from when jitter_ns > 0)
+  std::normal_distribution<double> jitter(0.0, std::max(1.0, static_cast<double>(config_.sensor.jitter_ns)));
   const Nanos exposure = settings_.exposure_us * kNanosPerMicro;
   std::uint64_t sequence = 0;
   Nanos last_timestamp = std::numeric_limits<Nanos>::min();

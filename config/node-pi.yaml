@@ -14,7 +14,7 @@ camera:
   frame_rate: 10
   exposure_us: 5000         # fixed exposure and gain: constant brightness for DIC
   analogue_gain: 1.0
-  lens_position: -1         # dioptres for autofocus modules (Camera Module 3); -1 leaves it
+  # lens_position: 2.0      # dioptres, autofocus modules only (Camera Module 3); absent = leave as is
 
 trigger:
   backend: gpiod

@@ -144,7 +144,8 @@ std::string LocalRig::NodeConfigYaml(std::size_t index) const {
     << "    pose: {position_mm: [" << camera.centre_x_mm << ", " << camera.centre_y_mm << ", " << standoff_mm_
     << "], look_at_mm: [" << camera.centre_x_mm << ", " << camera.centre_y_mm << ", 0]}\n"
     << "    noise_sigma: 0.004\n"
-    << "    # one scene clock for every camera, so they all see the plane in the same state at the same time\n"
+    << "    # one scene clock for every camera, so they all see the plane in the same state at the same "
+       "time\n"
     << "    epoch_ns: " << epoch_ns_ << "\n"
     << "    seed: " << index + 1 << "  # sensor noise and timing jitter, per camera\n"
     << "trigger:\n"

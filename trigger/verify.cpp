@@ -459,7 +459,8 @@ Expected<VerifyReport> VerifySession(const std::string& session_dir, const Verif
       if (!entry.is_regular_file() || name.empty() || name.front() == '.') continue;
       if (name == "manifest.json") {
         // Written there while the share looked unavailable; the frames are what must not stay behind.
-        report.notes.push_back(entry.path().string() + ": a manifest in the spool (storage was unavailable once)");
+        report.notes.push_back(entry.path().string() +
+                               ": a manifest in the spool (storage was unavailable once)");
       } else {
         report.problems.push_back(entry.path().string() + ": left in the spool");
       }

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
@@ -316,6 +317,19 @@ TEST_F(NodeIntegrationTest, TwoNodesSaveTheFrameAtEachEdgeWithMatchingIndices) {
     EXPECT_EQ(manifest["config"]["camera_id"], cam);
     per_camera.push_back(std::move(frames));
   }
+  // Reported, not asserted beyond the bound above: how long after the edge the kept frame started.
+  Nanos lo = kNanosPerSecond, hi = 0, sum = 0;
+  for (const auto& frames : per_camera) {
+    for (const auto& f : frames) {
+      const Nanos d = f["edge_to_frame_ns"].get<Nanos>();
+      lo = std::min(lo, d);
+      hi = std::max(hi, d);
+      sum += d;
+    }
+  }
+  std::cout << "edge_to_frame over " << 2 * n << " frames: min " << lo / 1000 << " us, mean "
+            << sum / static_cast<Nanos>(2 * n) / 1000 << " us, max " << hi / 1000 << " us (frame period "
+            << kFramePeriod / 1000 << " us)\n";
   // Same edge, same trigger index and sequence on both nodes.
   for (std::size_t i = 0; i < n; ++i) {
     EXPECT_EQ(per_camera[0][i]["trigger_sequence"], per_camera[1][i]["trigger_sequence"]);

@@ -15,8 +15,8 @@
 namespace camrig {
 namespace {
 
-using ::testing::HasSubstr;
 using nlohmann::json;
+using ::testing::HasSubstr;
 
 // A fake node: GET /status answers `status`; POST /session records the body and answers like a node.
 class FakeNode {
