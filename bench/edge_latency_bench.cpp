@@ -67,9 +67,10 @@ void PrintHeader() {
     pollfd pfd{(*source)->fd(), POLLIN, 0};
     const int ready = poll(&pfd, 1, 5000);
     if (ready <= 0) break;
-    const Nanos now = MonotonicNow();
     events.clear();
     if (!(*source)->ReadEvents(&events).ok()) break;
+    // After draining: an edge that arrived between poll() and the read must not count as negative.
+    const Nanos now = MonotonicNow();
     for (const EdgeEvent& e : events) {
       const Nanos latency = now - e.timestamp;
       if (write(out_fd, &latency, sizeof latency) != static_cast<ssize_t>(sizeof latency)) _exit(1);

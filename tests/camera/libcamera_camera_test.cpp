@@ -114,8 +114,8 @@ TEST(ParseLibcameraOptions, DefaultsWithoutSection) {
 }
 
 TEST(ParseLibcameraOptions, ReadsEveryKey) {
-  Expected<LibcameraOptions> options = ParseLibcameraOptions(
-      SettingsWithOptions("camera:\n  libcamera:\n    rotation: 180\n    buffer_count: 6\n    format: YUV420\n"));
+  Expected<LibcameraOptions> options = ParseLibcameraOptions(SettingsWithOptions(
+      "camera:\n  libcamera:\n    rotation: 180\n    buffer_count: 6\n    format: YUV420\n"));
   ASSERT_TRUE(options.ok()) << options.error().message();
   EXPECT_EQ(options->rotation, 180);
   EXPECT_EQ(options->buffer_count, 6);
@@ -154,13 +154,15 @@ TEST(OpenLibcameraCamera, ExposureLongerThanFrameIsRejectedBeforeTouchingHardwar
 
 // This is the path every camera-less machine takes: the manager starts, enumerates, finds nothing.
 TEST(OpenLibcameraCamera, WithoutCameraSaysNoneFound) {
-  if (MachineHasMediaDevices()) GTEST_SKIP() << "this machine has /dev/media* devices: a camera may be present";
+  if (MachineHasMediaDevices())
+    GTEST_SKIP() << "this machine has /dev/media* devices: a camera may be present";
   CameraSettings settings;
   settings.backend = "libcamera";
   Expected<std::unique_ptr<Camera>> camera = OpenLibcameraCamera(settings);
   ASSERT_FALSE(camera.ok());
   EXPECT_EQ(camera.error().code(), Errc::kNotFound) << camera.error().message();
-  EXPECT_NE(camera.error().message().find("cameras found: none"), std::string::npos) << camera.error().message();
+  EXPECT_NE(camera.error().message().find("cameras found: none"), std::string::npos)
+      << camera.error().message();
 
   settings.id = "imx219";
   camera = OpenLibcameraCamera(settings);

@@ -55,8 +55,8 @@ TEST(ParseV4l2Options, DefaultsAndEveryKey) {
   EXPECT_EQ(defaults->format, "auto");
   EXPECT_FALSE(defaults->gain.has_value());
 
-  Expected<V4l2Options> options =
-      ParseV4l2Options(SettingsWithOptions("camera:\n  v4l2:\n    buffer_count: 8\n    format: YUYV\n    gain: 12\n"));
+  Expected<V4l2Options> options = ParseV4l2Options(
+      SettingsWithOptions("camera:\n  v4l2:\n    buffer_count: 8\n    format: YUYV\n    gain: 12\n"));
   ASSERT_TRUE(options.ok()) << options.error().message();
   EXPECT_EQ(options->buffer_count, 8);
   EXPECT_EQ(options->format, "YUYV");
@@ -99,9 +99,9 @@ TEST(OpenV4l2Camera, MissingDeviceIsNotFoundAndListsTheDevices) {
 }
 
 TEST(OpenV4l2Camera, NonV4l2DevicesAreRejected) {
-  const std::string file = (std::filesystem::temp_directory_path() /
-                            ("camrig-v4l2-test-" + std::to_string(getpid()) + ".bin"))
-                               .string();
+  const std::string file =
+      (std::filesystem::temp_directory_path() / ("camrig-v4l2-test-" + std::to_string(getpid()) + ".bin"))
+          .string();
   { std::ofstream(file) << "not a camera"; }
   for (const std::string& path : {std::string("/dev/null"), file}) {
     Expected<std::unique_ptr<Camera>> camera = OpenV4l2Camera(V4l2Settings(path));
@@ -132,7 +132,8 @@ TEST(V4l2Vivid, StreamsGreyFramesWithTimestamps) {
       break;
     }
   }
-  if (device.empty()) GTEST_SKIP() << "the vivid driver is not loaded here (modprobe vivid; needs the module)";
+  if (device.empty())
+    GTEST_SKIP() << "the vivid driver is not loaded here (modprobe vivid; needs the module)";
   CameraSettings settings = V4l2Settings(device);
   Expected<std::unique_ptr<Camera>> opened = OpenV4l2Camera(settings);
   ASSERT_TRUE(opened.ok()) << opened.error().message();
