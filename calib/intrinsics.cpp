@@ -32,6 +32,11 @@ bool IsImageFile(const std::filesystem::path& path) {
 ViewObservation DetectOne(const std::string& path, const CharucoBoard& board) {
   ViewObservation view;
   view.source = path;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    view.error = std::filesystem::exists(path, ec) ? "not a regular file" : "no such file";
+    return view;
+  }
   cv::Mat image;
   try {
     image = cv::imread(path, cv::IMREAD_GRAYSCALE | cv::IMREAD_ANYDEPTH);
@@ -40,7 +45,7 @@ ViewObservation DetectOne(const std::string& path, const CharucoBoard& board) {
     return view;
   }
   if (image.empty()) {
-    view.error = std::filesystem::exists(path) ? "unreadable image" : "no such file";
+    view.error = "unreadable image";
     return view;
   }
   view.width = image.cols;
