@@ -13,10 +13,7 @@
 #include <sstream>
 
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wnull-dereference"
-#include <CLI/CLI.hpp>
-#pragma GCC diagnostic pop
+#include "common/cli.h"
 
 #include "common/atomic_file.h"
 #include "trigger/local_rig.h"

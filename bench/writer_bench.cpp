@@ -20,10 +20,7 @@
 #include <thread>
 
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wnull-dereference"
-#include <CLI/CLI.hpp>
-#pragma GCC diagnostic pop
+#include "common/cli.h"
 
 #include "capture/frame_sink.h"
 #include "capture/frame_writer.h"

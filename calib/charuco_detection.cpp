@@ -45,6 +45,15 @@ Expected<cv::Mat> ToGrey8(const cv::Mat& image) {
 }
 
 constexpr double kSaddleSmoothingSigmaPx = 1.2;
+// The kernel GaussianBlur picks for a float image at that sigma (4 sigma each side).
+constexpr int kSaddleSmoothingKernelPx = 11;
+// How far (px) the saddle fit may wander from its start before the corner is given up: the smoothed
+// neighbourhood is only computed this far beyond the fit window.
+constexpr int kSaddleSlackPx = 6;
+
+// Markers need only a few pixels per cell, so on large frames they are searched for in an image reduced by
+// an integer factor until its longer side is at most this; the corners are refined at full resolution.
+constexpr int kMarkerSearchMaxSidePx = 2000;
 
 // How far (px, per axis) a refinement window around a chessboard corner may reach before it meets a marker:
 // the nearest marker corner lies roughly diagonal from the chessboard corner, at distance d, so the clean
@@ -106,6 +115,27 @@ bool RefineSaddle(const cv::Mat& smoothed, int radius, Eigen::Vector2d* corner) 
   return true;
 }
 
+// OpenCV's marker detection and ChArUco interpolation on one image.
+void DetectAndInterpolate(const cv::Mat& grey, const cv::Ptr<cv::aruco::CharucoBoard>& cv_board,
+                          std::vector<std::vector<cv::Point2f>>* marker_corners, std::vector<int>* marker_ids,
+                          std::vector<cv::Point2f>* charuco_corners, std::vector<int>* charuco_ids) {
+  marker_corners->clear();
+  marker_ids->clear();
+  charuco_corners->clear();
+  charuco_ids->clear();
+#if CAMRIG_OPENCV_OBJDETECT_ARUCO
+  cv::aruco::CharucoDetector detector(*cv_board);
+  detector.detectBoard(grey, *charuco_corners, *charuco_ids, *marker_corners, *marker_ids);
+#else
+  cv::Ptr<cv::aruco::DetectorParameters> parameters = cv::aruco::DetectorParameters::create();
+  cv::aruco::detectMarkers(grey, cv_board->dictionary, *marker_corners, *marker_ids, parameters);
+  if (!marker_ids->empty()) {
+    cv::aruco::interpolateCornersCharuco(*marker_corners, *marker_ids, grey, cv_board, *charuco_corners,
+                                         *charuco_ids);
+  }
+#endif
+}
+
 }  // namespace
 
 Eigen::Vector2d OpenCvCharucoCornerOffsetPx() {
@@ -127,20 +157,33 @@ Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoar
   std::vector<int> marker_ids;
   std::vector<cv::Point2f> charuco_corners;
   std::vector<int> charuco_ids;
+  // Only with refinement: the refinement converges from the reduced image's corners, while the raw
+  // corners (refine = false) are OpenCV's own at full resolution.
+  int factor = 1;
+  if (options.refine) {
+    while (std::max(grey.cols, grey.rows) > kMarkerSearchMaxSidePx * factor) ++factor;
+  }
   try {
-#if CAMRIG_OPENCV_OBJDETECT_ARUCO
-    cv::aruco::CharucoDetector detector(*cv_board);
-    detector.detectBoard(grey, charuco_corners, charuco_ids, marker_corners, marker_ids);
-#else
-    cv::Ptr<cv::aruco::DetectorParameters> parameters = cv::aruco::DetectorParameters::create();
-    cv::aruco::detectMarkers(grey, cv_board->dictionary, marker_corners, marker_ids, parameters);
-    if (!marker_ids.empty()) {
-      cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, grey, cv_board, charuco_corners,
-                                           charuco_ids);
+    cv::Mat search = grey;
+    if (factor > 1) {
+      cv::resize(grey, search, cv::Size(grey.cols / factor, grey.rows / factor), 0, 0, cv::INTER_AREA);
     }
-#endif
+    DetectAndInterpolate(search, cv_board, &marker_corners, &marker_ids, &charuco_corners, &charuco_ids);
+    if (factor > 1 && (marker_ids.empty() || charuco_ids.empty())) {
+      factor = 1;  // markers too small for the reduced image: search the full one
+      DetectAndInterpolate(grey, cv_board, &marker_corners, &marker_ids, &charuco_corners, &charuco_ids);
+    }
   } catch (const cv::Exception& e) {
     return Error(Errc::kInternal, std::string("OpenCV ChArUco detection failed: ") + e.what());
+  }
+  // To full-resolution pixel-centre coordinates: a reduced pixel's centre (0, 0) is the centre of the
+  // factor x factor block it averages, (factor - 1) / 2 in full-resolution pixels.
+  const auto to_full = [factor](cv::Point2f* p) {
+    p->x = (p->x + 0.5f) * static_cast<float>(factor) - 0.5f;
+    p->y = (p->y + 0.5f) * static_cast<float>(factor) - 0.5f;
+  };
+  for (auto& marker : marker_corners) {
+    for (auto& p : marker) to_full(&p);
   }
 
   // Only markers that belong to this board count (another board of the same dictionary may be in view).
@@ -169,6 +212,7 @@ Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoar
   for (auto& p : charuco_corners) {
     p.x -= static_cast<float>(offset.x());
     p.y -= static_cast<float>(offset.y());
+    to_full(&p);
   }
   std::vector<int> ids;
   std::vector<Eigen::Vector2d> corners;
@@ -179,18 +223,27 @@ Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoar
     try {
       // cornerSubPix first brings every corner within a fraction of a pixel (robustly, from up to a few px);
       // the saddle fit then removes its bias.
-      cv::Mat smoothed;
-      grey.convertTo(smoothed, CV_32F);
-      cv::GaussianBlur(smoothed, smoothed, cv::Size(0, 0), kSaddleSmoothingSigmaPx);
+      const cv::Mat kernel = cv::getGaussianKernel(kSaddleSmoothingKernelPx, kSaddleSmoothingSigmaPx, CV_32F);
       const cv::TermCriteria criteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 50, 1e-3);
+      cv::Mat smoothed;
       for (std::size_t i = 0; i < charuco_corners.size(); ++i) {
         const double clearance = MarkerClearancePx(charuco_corners[i], board_marker_corners);
         const int half = std::clamp(static_cast<int>(0.75 * clearance), 2, 30);
         std::vector<cv::Point2f> one{charuco_corners[i]};
         cv::cornerSubPix(grey, one, cv::Size(half, half), cv::Size(-1, -1), criteria);
-        Eigen::Vector2d corner(one[0].x, one[0].y);
         const int radius = std::clamp(static_cast<int>(std::lround(0.6 * clearance)), 2, 8);
+        // Only the neighbourhood the fit can reach is smoothed; a filter on a sub-matrix reads the pixels
+        // around it, so the values are those of the whole frame smoothed.
+        const int reach = radius + 2 + kSaddleSlackPx;
+        const cv::Rect area =
+            cv::Rect(static_cast<int>(std::floor(one[0].x)) - reach,
+                     static_cast<int>(std::floor(one[0].y)) - reach, 2 * reach + 2, 2 * reach + 2) &
+            cv::Rect(0, 0, grey.cols, grey.rows);
+        if (area.width < 2 * radius + 4 || area.height < 2 * radius + 4) continue;  // at the image border
+        cv::sepFilter2D(grey(area), smoothed, CV_32F, kernel, kernel);
+        Eigen::Vector2d corner(one[0].x - area.x, one[0].y - area.y);
         if (!RefineSaddle(smoothed, radius, &corner)) continue;
+        corner += Eigen::Vector2d(area.x, area.y);
         ids.push_back(charuco_ids[i]);
         corners.push_back(corner);
       }

@@ -1,7 +1,8 @@
 // ChArUco corner detection: the one place that knows whether OpenCV is 4.6 (contrib aruco functions) or
-// 4.7+ (objdetect cv::aruco::CharucoDetector). Markers are detected and ChArUco corners interpolated; the
-// version's known offset of those corners is removed (OpenCvCharucoCornerOffsetPx), then every corner is
-// refined with cornerSubPix and a saddle-point fit (unbiased on oblique corners, where cornerSubPix is off by
+// 4.7+ (objdetect cv::aruco::CharucoDetector). Markers are detected and ChArUco corners interpolated (on
+// frames larger than 2000 px, in an image reduced by an integer factor); the version's known offset of
+// those corners is removed (OpenCvCharucoCornerOffsetPx), then every corner is refined at full resolution
+// with cornerSubPix and a saddle-point fit (unbiased on oblique corners, where cornerSubPix is off by
 // ~0.05-0.1 px). The result is in camrig's pixel convention: the centre of the top-left pixel is (0, 0).
 #pragma once
 
@@ -22,7 +23,8 @@ struct CharucoDetection {
 
 struct DetectionOptions {
   // Refine every interpolated corner (false: OpenCV's corners as they come, with only the version's offset
-  // removed; for measuring OpenCV itself). Corners that do not refine to a saddle point are dropped.
+  // removed, always found at full resolution; for measuring OpenCV itself). Corners that do not refine to a
+  // saddle point are dropped.
   bool refine = true;
 };
 

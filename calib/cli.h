@@ -2,7 +2,7 @@
 // callback does the work and stores the process exit code in `exit_code` (0 ok, 1 failure, 2 bad input).
 #pragma once
 
-#include <CLI/CLI.hpp>
+#include "common/cli.h"
 
 namespace camrig::calib {
 

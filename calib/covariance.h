@@ -25,8 +25,9 @@ struct ParameterBlockRef {
 // Σr² / (dof) with dof = num_residuals − num_free_parameters; error when dof <= 0.
 Expected<double> ResidualVariance(ceres::Problem& problem);
 
-// Joint covariance of `blocks` (in order; rows/cols concatenated), σ²-scaled. Errors when Ceres finds the
-// Jacobian rank-deficient (a parameter the data does not determine).
+// Joint covariance of `blocks` (in order; rows/cols concatenated), σ²-scaled, in each block's ambient space
+// (zero for a constant block). Errors when the Jacobian is rank-deficient (a parameter the data does not
+// determine): σ_min / σ_max < 1e-7, the test of Ceres' DENSE_SVD covariance.
 Expected<Eigen::MatrixXd> ScaledCovariance(ceres::Problem& problem,
                                            const std::vector<ParameterBlockRef>& blocks,
                                            double residual_variance);

@@ -95,13 +95,20 @@ int BuildProblem(ceres::Problem* problem, const CharucoBoard& board, std::vector
   return corners;
 }
 
-Status Solve(ceres::Problem* problem) {
+// The robust pass only has to find the outliers, so it stops early; the final pass (warm-started from it)
+// converges fully.
+enum class SolvePass { kRobust, kFinal };
+
+Status Solve(ceres::Problem* problem, SolvePass pass) {
   ceres::Solver::Options options;
-  options.linear_solver_type = ceres::SPARSE_SCHUR;
-  options.max_num_iterations = 200;
-  options.function_tolerance = 1e-12;
-  options.parameter_tolerance = 1e-12;
-  options.gradient_tolerance = 1e-12;
+  // Every residual touches the intrinsics and one view's pose: with the poses eliminated, the reduced
+  // system is the 9 x 9 intrinsics block, which a dense Schur complement handles best.
+  options.linear_solver_type = ceres::DENSE_SCHUR;
+  const double tolerance = pass == SolvePass::kRobust ? 1e-8 : 1e-12;
+  options.max_num_iterations = pass == SolvePass::kRobust ? 50 : 200;
+  options.function_tolerance = tolerance;
+  options.parameter_tolerance = tolerance;
+  options.gradient_tolerance = tolerance;
   options.num_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   ceres::Solver::Summary summary;
   ceres::Solve(options, problem, &summary);
@@ -245,11 +252,13 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
   }
   cv::Mat camera_matrix, dist_coeffs, std_intrinsics, std_extrinsics, per_view_errors;
   std::vector<cv::Mat> rvecs, tvecs;
+  // Ceres refines it, so OpenCV need not converge tightly: each of its iterations solves the dense normal
+  // equations of all 9 + 6 x views parameters by SVD, and 100 iterations at 1e-12 took ~2.5 s for 50 views.
   try {
     result.opencv_rms_px =
         cv::calibrateCamera(object_points, image_points, cv::Size(width, height), camera_matrix, dist_coeffs,
                             rvecs, tvecs, std_intrinsics, std_extrinsics, per_view_errors, 0,
-                            cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
+                            cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 30, 1e-6));
   } catch (const cv::Exception& e) {
     return Error(Errc::kInternal, std::string("intrinsics: OpenCV first estimate failed: ") + e.what());
   }
@@ -286,7 +295,7 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
     ceres::Problem problem;
     BuildProblem(&problem, board, result.views, poses, intrinsics.data(), distortion.data(),
                  options.huber_px);
-    CAMRIG_RETURN_IF_ERROR(Solve(&problem));
+    CAMRIG_RETURN_IF_ERROR(Solve(&problem, SolvePass::kRobust));
   }
   // Outlier rejection against the robust solution's residual scale (median-based, so outliers do not
   // inflate it), then a plain least-squares solve on the inliers.
@@ -312,7 +321,7 @@ Expected<IntrinsicsResult> CalibrateIntrinsics(const std::vector<ViewObservation
   ceres::Problem problem;
   const int corners =
       BuildProblem(&problem, board, result.views, poses, intrinsics.data(), distortion.data(), 0.0);
-  CAMRIG_RETURN_IF_ERROR(Solve(&problem));
+  CAMRIG_RETURN_IF_ERROR(Solve(&problem, SolvePass::kFinal));
   CAMRIG_ASSIGN_OR_RETURN(const double variance, ResidualVariance(problem));
   CAMRIG_ASSIGN_OR_RETURN(
       const Eigen::MatrixXd covariance,

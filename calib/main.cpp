@@ -1,9 +1,6 @@
 // camrig-calib: ChArUco board, intrinsics, window pose, pixels -> mm, merge (see calib/cli.h).
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wnull-dereference"
-#include <CLI/CLI.hpp>
-#pragma GCC diagnostic pop
+#include "common/cli.h"
 
 #include "calib/cli.h"
 

@@ -17,4 +17,3 @@ camrig_add_library(camrig_capture
 target_compile_definitions(camrig_capture PRIVATE CAMRIG_VERSION="${PROJECT_VERSION}")
 
 camrig_add_executable(camrig-node SOURCES main.cpp DEPS camrig_capture CLI11::CLI11)
-install(TARGETS camrig-node RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,10 +1,7 @@
 // camrig-node: the capture daemon on every camera node (see capture/node_daemon.h).
 // Exit codes: 0 ok, 2 bad config or flags, 1 runtime failure.
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wnull-dereference"
-#include <CLI/CLI.hpp>
-#pragma GCC diagnostic pop
+#include "common/cli.h"
 
 #include <cstdio>
 #include <iostream>

@@ -93,6 +93,70 @@ std::optional<float> SpeckleTexture::IntensityAt(double x_mm, double y_mm, doubl
   return static_cast<float>(base + (1.0 - base) * (1.0 - dark));
 }
 
+void SpeckleTexture::SampleGrid(double x0_mm, double y0_mm, double step_mm, float outside,
+                                cv::Mat* out) const {
+  const int cols = out->cols, rows = out->rows;
+  if (cols <= 0 || rows <= 0) return;
+  const PlaneRect& r = spec_.region_mm;
+  std::vector<double> dark(static_cast<std::size_t>(cols) * rows, 1.0);  // prod (1 - a_i g_i)
+  // Only the cells whose dots can reach the grid (dots are sorted by cell, cells row-major).
+  const double reach = kCutoffSigmas * 0.5 * spec_.max_radius_mm;
+  const auto cell_index = [&](double v, double origin, int count) {
+    return static_cast<int>(std::clamp(std::floor((v - origin) / cell_mm_), 0.0, count - 1.0));
+  };
+  const int cx0 = cell_index(x0_mm - reach, r.x0, cells_x_);
+  const int cx1 = cell_index(x0_mm + (cols - 1) * step_mm + reach, r.x0, cells_x_);
+  const int cy0 = cell_index(y0_mm - reach, r.y0, cells_y_);
+  const int cy1 = cell_index(y0_mm + (rows - 1) * step_mm + reach, r.y0, cells_y_);
+  std::vector<double> gx, dx2;
+  for (int cy = cy0; cy <= cy1; ++cy) {
+    const std::size_t row = static_cast<std::size_t>(cy) * cells_x_;
+    for (std::uint32_t d = cell_start_[row + cx0]; d < cell_start_[row + cx1 + 1]; ++d) {
+      const SpeckleDot& dot = dots_[d];
+      const double sigma = 0.5 * dot.radius_mm;
+      const double cut = kCutoffSigmas * sigma, cut2 = cut * cut;
+      const double inv_two_var = 1.0 / (2 * sigma * sigma);
+      const int i0 = std::max(0, static_cast<int>(std::ceil((dot.centre_mm.x() - cut - x0_mm) / step_mm)));
+      const int i1 =
+          std::min(cols - 1, static_cast<int>(std::floor((dot.centre_mm.x() + cut - x0_mm) / step_mm)));
+      const int j0 = std::max(0, static_cast<int>(std::ceil((dot.centre_mm.y() - cut - y0_mm) / step_mm)));
+      const int j1 =
+          std::min(rows - 1, static_cast<int>(std::floor((dot.centre_mm.y() + cut - y0_mm) / step_mm)));
+      if (i0 > i1 || j0 > j1) continue;
+      // exp(-(dx^2 + dy^2) / 2 sigma^2) = exp(-dx^2 / 2 sigma^2) exp(-dy^2 / 2 sigma^2).
+      gx.resize(static_cast<std::size_t>(i1 - i0 + 1));
+      dx2.resize(gx.size());
+      for (int i = i0; i <= i1; ++i) {
+        const double dx = x0_mm + i * step_mm - dot.centre_mm.x();
+        dx2[static_cast<std::size_t>(i - i0)] = dx * dx;
+        gx[static_cast<std::size_t>(i - i0)] = std::exp(-dx * dx * inv_two_var);
+      }
+      for (int j = j0; j <= j1; ++j) {
+        const double dy = y0_mm + j * step_mm - dot.centre_mm.y();
+        const double dy2 = dy * dy;
+        const double peak_gy = dot.intensity * std::exp(-dy2 * inv_two_var);
+        double* dark_row = dark.data() + static_cast<std::size_t>(j) * cols;
+        for (int i = i0; i <= i1; ++i) {
+          const std::size_t k = static_cast<std::size_t>(i - i0);
+          if (dx2[k] + dy2 > cut2) continue;  // the same cut-off as IntensityAt
+          dark_row[i] *= 1.0 - peak_gy * gx[k];
+        }
+      }
+    }
+  }
+  const double base = spec_.base_intensity;
+  for (int j = 0; j < rows; ++j) {
+    const double y = y0_mm + j * step_mm;
+    const double* dark_row = dark.data() + static_cast<std::size_t>(j) * cols;
+    float* row = out->ptr<float>(j);
+    for (int i = 0; i < cols; ++i) {
+      row[i] = r.Contains(x0_mm + i * step_mm, y)
+                   ? static_cast<float>(base + (1.0 - base) * (1.0 - dark_row[i]))
+                   : outside;
+    }
+  }
+}
+
 std::vector<Eigen::Vector2d> SpeckleTexture::DotCentresAt(const DisplacementField& motion, double t_s) const {
   std::vector<Eigen::Vector2d> out;
   out.reserve(dots_.size());

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <opencv2/core.hpp>
 #include <vector>
 
 #include "common/status.h"
@@ -40,6 +41,12 @@ class SpeckleTexture final : public PlaneTexture {
   // overlapping dots saturate smoothly at 1. Inside the region only.
   std::optional<float> IntensityAt(double x_mm, double y_mm, double t_s) const override;
   PlaneRect Bounds() const override { return spec_.region_mm; }
+
+  // IntensityAt on a regular grid: (*out)(j, i) = IntensityAt(x0 + i * step, y0 + j * step), or `outside`
+  // where that point is outside the region; out is CV_32FC1 and its size sets the grid. Splats each dot into
+  // the samples within its cut-off with a separable Gaussian, so the cost grows with the dots, not with
+  // samples x neighbouring dots (the streaming renderer rasterises millions of samples this way).
+  void SampleGrid(double x0_mm, double y0_mm, double step_mm, float outside, cv::Mat* out) const;
 
   const SpeckleSpec& spec() const { return spec_; }
   const std::vector<SpeckleDot>& dots() const { return dots_; }

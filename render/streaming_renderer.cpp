@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "render/exact_renderer.h"
+#include "render/speckle_texture.h"
 
 namespace camrig {
 namespace {
@@ -98,21 +99,79 @@ Status StreamingRenderer::BuildRaster() {
   const int n = options_.raster_supersample;
   const double box = std::max(footprint, texel_mm_);  // pre-filter width: one pixel footprint
   const float background = options_.background;
-  cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
-    for (int j = range.start; j < range.end; ++j) {
-      float* row = raster_.ptr<float>(j);
-      const double yc = raster_y0_ + (j + 0.5) * texel_mm_;
-      for (int i = 0; i < cols; ++i) {
-        const double xc = raster_x0_ + (i + 0.5) * texel_mm_;
-        double sum = 0;
-        for (int sy = 0; sy < n; ++sy) {
-          for (int sx = 0; sx < n; ++sx) {
-            const double x = xc + ((sx + 0.5) / n - 0.5) * box;
-            const double y = yc + ((sy + 0.5) / n - 0.5) * box;
-            sum += reference.IntensityAt(x, y, 0.0).value_or(background);
+  // Each texel is the mean of n x n point samples spaced box / n. When the texel is a whole number k of
+  // sample spacings (the default: n = 4, k = 2), neighbouring texels share samples: sample one fine grid
+  // per strip of texel rows and sum it with a separable n-tap box at stride k. A speckle fills the fine
+  // grid by splatting its dots; other textures by IntensityAt.
+  const double spacing = box / n;
+  const double ratio = texel_mm_ / spacing;
+  const int k = static_cast<int>(std::lround(ratio));
+  if (k < 1 || std::abs(ratio - k) > 1e-9 * ratio) {
+    cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& range) {
+      for (int j = range.start; j < range.end; ++j) {
+        float* row = raster_.ptr<float>(j);
+        const double yc = raster_y0_ + (j + 0.5) * texel_mm_;
+        for (int i = 0; i < cols; ++i) {
+          const double xc = raster_x0_ + (i + 0.5) * texel_mm_;
+          double sum = 0;
+          for (int sy = 0; sy < n; ++sy) {
+            for (int sx = 0; sx < n; ++sx) {
+              const double x = xc + ((sx + 0.5) / n - 0.5) * box;
+              const double y = yc + ((sy + 0.5) / n - 0.5) * box;
+              sum += reference.IntensityAt(x, y, 0.0).value_or(background);
+            }
+          }
+          row[i] = static_cast<float>(sum / (n * n));
+        }
+      }
+    });
+    return OkStatus();
+  }
+  const auto* speckle = dynamic_cast<const SpeckleTexture*>(&reference);
+  // Sample (sx, sy) of texel (i, j) is fine-grid sample (k i + sx, k j + sy), at offset + index * spacing.
+  const double offset = 0.5 * texel_mm_ + (0.5 / n - 0.5) * box;
+  const int fine_cols = k * (cols - 1) + n;
+  constexpr int kStripRows = 32;
+  const int strips = (rows + kStripRows - 1) / kStripRows;
+  cv::parallel_for_(cv::Range(0, strips), [&](const cv::Range& range) {
+    cv::Mat fine;
+    std::vector<double> column_sums;
+    for (int strip = range.start; strip < range.end; ++strip) {
+      const int j_begin = strip * kStripRows, j_end = std::min(rows, j_begin + kStripRows);
+      const int fine_rows = k * (j_end - 1 - j_begin) + n;
+      fine.create(fine_rows, fine_cols, CV_32FC1);
+      const double fx0 = raster_x0_ + offset;
+      const double fy0 = raster_y0_ + offset + k * j_begin * spacing;
+      if (speckle) {
+        speckle->SampleGrid(fx0, fy0, spacing, background, &fine);
+      } else {
+        for (int g = 0; g < fine_rows; ++g) {
+          float* row = fine.ptr<float>(g);
+          for (int h = 0; h < fine_cols; ++h) {
+            row[h] = reference.IntensityAt(fx0 + h * spacing, fy0 + g * spacing, 0.0).value_or(background);
           }
         }
-        row[i] = static_cast<float>(sum / (n * n));
+      }
+      // Horizontal n-tap sums at stride k, then vertical.
+      column_sums.assign(static_cast<std::size_t>(fine_rows) * cols, 0.0);
+      for (int g = 0; g < fine_rows; ++g) {
+        const float* row = fine.ptr<float>(g);
+        double* sums = column_sums.data() + static_cast<std::size_t>(g) * cols;
+        for (int i = 0; i < cols; ++i) {
+          double sum = 0;
+          for (int sx = 0; sx < n; ++sx) sum += row[k * i + sx];
+          sums[i] = sum;
+        }
+      }
+      for (int j = j_begin; j < j_end; ++j) {
+        float* out = raster_.ptr<float>(j);
+        for (int i = 0; i < cols; ++i) {
+          double sum = 0;
+          for (int sy = 0; sy < n; ++sy) {
+            sum += column_sums[static_cast<std::size_t>(k * (j - j_begin) + sy) * cols + i];
+          }
+          out[i] = static_cast<float>(sum / (n * n));
+        }
       }
     }
   });

@@ -9,4 +9,3 @@ camrig_add_library(camrig_trigger
   PUBLIC_DEPS camrig_common camrig_gpio camrig_capture_core nlohmann_json::nlohmann_json CLI11::CLI11
   PRIVATE_DEPS opencv_core opencv_imgcodecs PkgConfig::HTTPLIB Threads::Threads)
 camrig_add_executable(camrig SOURCES main.cpp DEPS camrig_trigger)
-install(TARGETS camrig RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT trigger)

@@ -2,7 +2,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include <CLI/CLI.hpp>
+#include "common/cli.h"
 #include <cstdio>
 #include <filesystem>
 #include <fstream>

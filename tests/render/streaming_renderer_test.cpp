@@ -3,6 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <optional>
+
 #include "render/exact_renderer.h"
 #include "render/speckle_texture.h"
 #include "tests/render/dot_centroid.h"
@@ -129,6 +133,58 @@ TEST(StreamingRenderer, MovingSpeckleMatchesTruthAndExactRenderer) {
   cv::minMaxLoc(*truth_image, nullptr, &peak);
   std::printf("streaming vs exact: rms difference %.5f of full scale (peak %.3f)\n", rms, peak / 65535.0);
   EXPECT_LT(rms, 0.01);
+}
+
+// The speckle's splatted grid (the moving raster's fast path) is IntensityAt point by point, including
+// overlapping dots, the cut-off and samples outside the region.
+TEST(StreamingRenderer, SpeckleSampleGridIsIntensityAt) {
+  const auto dense = Speckle(3.0, 0.15, 0.5);
+  cv::Mat grid(180, 260, CV_32FC1);
+  const double x0 = -22.3, y0 = -11.7, step = 0.0731;  // overlaps the region's corner
+  dense->SampleGrid(x0, y0, step, 0.25f, &grid);
+  double worst = 0;
+  int outside = 0;
+  for (int j = 0; j < grid.rows; ++j) {
+    for (int i = 0; i < grid.cols; ++i) {
+      const auto value = dense->IntensityAt(x0 + i * step, y0 + j * step, 0.0);
+      outside += !value;
+      worst = std::max(worst, std::abs(static_cast<double>(grid.at<float>(j, i)) - value.value_or(0.25f)));
+    }
+  }
+  EXPECT_GT(outside, 1000);
+  EXPECT_LT(worst, 1e-6);
+}
+
+// A texture the renderer does not know as a speckle takes the generic IntensityAt raster path.
+class ForwardingTexture final : public PlaneTexture {
+ public:
+  explicit ForwardingTexture(std::shared_ptr<const PlaneTexture> inner) : inner_(std::move(inner)) {}
+  std::optional<float> IntensityAt(double x_mm, double y_mm, double t_s) const override {
+    return inner_->IntensityAt(x_mm, y_mm, t_s);
+  }
+  PlaneRect Bounds() const override { return inner_->Bounds(); }
+
+ private:
+  std::shared_ptr<const PlaneTexture> inner_;
+};
+
+TEST(StreamingRenderer, SplattedSpeckleRasterMatchesGenericRaster) {
+  const auto speckle = Speckle(2.0, 0.2, 0.4);
+  const DisplacementField motion = DisplacementField::Translation({0.3, 0.2});
+  StreamingOptions options;
+  options.bit_depth = 16;
+  options.background = 0.1f;
+  auto splatted = StreamingRenderer::Create(
+      Camera(), Pose(), std::make_shared<const DisplacedTexture>(speckle, motion), options);
+  auto generic = StreamingRenderer::Create(
+      Camera(), Pose(),
+      std::make_shared<const DisplacedTexture>(std::make_shared<const ForwardingTexture>(speckle), motion),
+      options);
+  ASSERT_TRUE(splatted.ok() && generic.ok());
+  cv::Mat a, b;
+  ASSERT_TRUE((*splatted)->Render(1.5, 1, &a).ok());
+  ASSERT_TRUE((*generic)->Render(1.5, 1, &b).ok());
+  EXPECT_LE(cv::norm(a, b, cv::NORM_INF), 1.0);  // one LSB at 16 bits: float rounding only
 }
 
 TEST(StreamingRenderer, RefusesCameraThatMissesThePlane) {
