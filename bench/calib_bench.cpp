@@ -3,9 +3,12 @@
 // on all cores, Ceres refinement, covariance) and by a straightforward single-threaded OpenCV loop
 // (imread + detect + interpolate + calibrateCameraCharuco). Prints times, the speed-up and both results.
 //   bench_calib [--views N] [--width W --height H] [--supersample S] [--dir DIR]
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -123,6 +126,7 @@ int main(int argc, char** argv) {
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   const Eigen::Vector3d centre(board->width_mm() / 2, board->height_mm() / 2, 0);
   std::vector<std::string> paths;
+  std::vector<Rigid3d> poses;
   for (int v = 0; v < views; ++v) {
     const std::string path = dir + "/view" + std::to_string(v) + ".png";
     paths.push_back(path);
@@ -141,6 +145,7 @@ int main(int argc, char** argv) {
                                                           std::sin(tilt) * std::sin(azimuth), std::cos(tilt)),
                      look_at);
     } while (camrig::ProjectBoardCorners(*board, truth, pose, 10).size() < 40);
+    poses.push_back(pose);
     if (std::filesystem::exists(path)) continue;
     camrig::RenderOptions options;
     options.supersample = supersample;
@@ -177,6 +182,23 @@ int main(int argc, char** argv) {
   const double opencv_rms = OpenCvLoop(paths, *board, &opencv_views, &opencv_k);
   const double opencv_s = Seconds(start);
 
+  // camrig's detected corners against the renderer's truth (not timed).
+  int truth_corners = 0;
+  double truth_sq = 0;
+  for (std::size_t v = 0; v < observations.size(); ++v) {
+    std::map<int, Eigen::Vector2d> projected;
+    for (const auto& corner : camrig::ProjectBoardCorners(*board, truth, poses[v])) {
+      projected[corner.id] = corner.pixel;
+    }
+    const auto& detection = observations[v].detection;
+    for (std::size_t i = 0; i < detection.ids.size(); ++i) {
+      const auto it = projected.find(detection.ids[i]);
+      if (it == projected.end()) continue;
+      truth_sq += (detection.corners_px[i] - it->second).squaredNorm();
+      ++truth_corners;
+    }
+  }
+
   const auto& c = result->calibration.intrinsics;
   std::printf("views %d at %dx%d, %u hardware threads, OpenCV %s\n", views, width, height,
               std::thread::hardware_concurrency(), CV_VERSION);
@@ -185,6 +207,8 @@ int main(int argc, char** argv) {
       "fx err %.4f %%, cx err %.3f px, cy err %.3f px\n",
       camrig_s, detect_s, camrig_s - detect_s, result->calibration.views_used, result->calibration.rms_px,
       100 * (c.fx - truth.fx) / truth.fx, c.cx - truth.cx, c.cy - truth.cy);
+  std::printf("camrig corners: %d, RMS %.4f px from the renderer's truth\n", truth_corners,
+              std::sqrt(truth_sq / std::max(1, truth_corners)));
   std::printf(
       "OpenCV single-threaded loop: %.2f s, views %d, RMS %.4f px, fx err %.4f %%, cx err %.3f px, "
       "cy err %.3f px\n",

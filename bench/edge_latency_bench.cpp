@@ -24,9 +24,8 @@
 #include <thread>
 
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#include "common/cli.h"
-
 #include "common/atomic_file.h"
+#include "common/cli.h"
 #include "gpio/fake_bus.h"
 #include "trigger/fire.h"
 #include "trigger/local_rig.h"

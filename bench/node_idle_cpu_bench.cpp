@@ -13,9 +13,8 @@
 #include <sstream>
 
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#include "common/cli.h"
-
 #include "common/atomic_file.h"
+#include "common/cli.h"
 #include "trigger/local_rig.h"
 
 namespace camrig {

@@ -20,11 +20,10 @@
 #include <thread>
 
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#include "common/cli.h"
-
 #include "capture/frame_sink.h"
 #include "capture/frame_writer.h"
 #include "common/atomic_file.h"
+#include "common/cli.h"
 #include "common/clock.h"
 
 namespace camrig {

@@ -1,8 +1,7 @@
 // camrig-calib: ChArUco board, intrinsics, window pose, pixels -> mm, merge (see calib/cli.h).
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#include "common/cli.h"
-
 #include "calib/cli.h"
+#include "common/cli.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"camrig-calib: calibrate camrig cameras and map DIC results from pixels to millimetres"};

@@ -7,10 +7,9 @@
 // A camera is created configured by OpenCamera(); settings are fixed for its lifetime.
 #pragma once
 
-#include <opencv2/core.hpp>
-
 #include <cstdint>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -41,7 +40,7 @@ struct CameraSettings {
   std::string id;                     // backend-specific camera selector (libcamera id/model, /dev/videoN)
   int width = 1640;
   int height = 1232;
-  double frame_rate = 10.0;      // frames per second (sets min = max frame duration)
+  double frame_rate = 10.0;  // frames per second (sets min = max frame duration)
   std::int64_t exposure_us = 5000;
   double analogue_gain = 1.0;
   std::vector<double> colour_gains;  // [red, blue]; empty = backend default (grey output ignores it)

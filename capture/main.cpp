@@ -1,14 +1,13 @@
 // camrig-node: the capture daemon on every camera node (see capture/node_daemon.h).
 // Exit codes: 0 ok, 2 bad config or flags, 1 runtime failure.
 // CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
-#include "common/cli.h"
-
 #include <cstdio>
 #include <iostream>
 
 #include "capture/environment_check.h"
 #include "capture/node_config.h"
 #include "capture/node_daemon.h"
+#include "common/cli.h"
 #include "common/log.h"
 
 int main(int argc, char** argv) {

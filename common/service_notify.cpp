@@ -27,9 +27,17 @@ void ServiceNotifier::Send(std::string_view message) {
 #endif
 }
 
-void ServiceNotifier::Ready(std::string_view status) { Send("READY=1\nSTATUS=" + std::string(status)); }
-void ServiceNotifier::Status(std::string_view status) { Send("STATUS=" + std::string(status)); }
-void ServiceNotifier::WatchdogPing() { Send("WATCHDOG=1"); }
-void ServiceNotifier::Stopping(std::string_view status) { Send("STOPPING=1\nSTATUS=" + std::string(status)); }
+void ServiceNotifier::Ready(std::string_view status) {
+  Send("READY=1\nSTATUS=" + std::string(status));
+}
+void ServiceNotifier::Status(std::string_view status) {
+  Send("STATUS=" + std::string(status));
+}
+void ServiceNotifier::WatchdogPing() {
+  Send("WATCHDOG=1");
+}
+void ServiceNotifier::Stopping(std::string_view status) {
+  Send("STOPPING=1\nSTATUS=" + std::string(status));
+}
 
 }  // namespace camrig

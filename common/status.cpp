@@ -6,14 +6,22 @@ namespace camrig {
 
 std::string_view ErrcName(Errc code) {
   switch (code) {
-    case Errc::kInvalidArgument: return "invalid argument";
-    case Errc::kNotFound: return "not found";
-    case Errc::kIo: return "I/O error";
-    case Errc::kWrongState: return "wrong state";
-    case Errc::kUnavailable: return "unavailable";
-    case Errc::kParse: return "parse error";
-    case Errc::kTimeout: return "timeout";
-    case Errc::kInternal: return "internal error";
+    case Errc::kInvalidArgument:
+      return "invalid argument";
+    case Errc::kNotFound:
+      return "not found";
+    case Errc::kIo:
+      return "I/O error";
+    case Errc::kWrongState:
+      return "wrong state";
+    case Errc::kUnavailable:
+      return "unavailable";
+    case Errc::kParse:
+      return "parse error";
+    case Errc::kTimeout:
+      return "timeout";
+    case Errc::kInternal:
+      return "internal error";
   }
   return "unknown";
 }

@@ -49,7 +49,7 @@ Error SystemError(std::string_view what, int errnum);
 template <typename T>
 class [[nodiscard]] Expected {
  public:
-  Expected(T value) : storage_(std::move(value)) {}  // NOLINT(google-explicit-constructor)
+  Expected(T value) : storage_(std::move(value)) {}      // NOLINT(google-explicit-constructor)
   Expected(Error error) : storage_(std::move(error)) {}  // NOLINT(google-explicit-constructor)
 
   bool ok() const { return std::holds_alternative<T>(storage_); }
@@ -110,16 +110,18 @@ class [[nodiscard]] Expected<void> {
 
 using Status = Expected<void>;
 
-inline Status OkStatus() { return {}; }
+inline Status OkStatus() {
+  return {};
+}
 
 }  // namespace camrig
 
 // Propagates an error from an expression returning Status or Expected<T>.
 #define CAMRIG_CONCAT_INNER(a, b) a##b
 #define CAMRIG_CONCAT(a, b) CAMRIG_CONCAT_INNER(a, b)
-#define CAMRIG_RETURN_IF_ERROR(expr)                                   \
-  do {                                                                 \
-    auto&& camrig_status_ = (expr);                                    \
+#define CAMRIG_RETURN_IF_ERROR(expr)                                    \
+  do {                                                                  \
+    auto&& camrig_status_ = (expr);                                     \
     if (!camrig_status_.ok()) return std::move(camrig_status_).error(); \
   } while (false)
 

@@ -42,7 +42,8 @@ std::string YamlNode::ChildPath(const std::string& key) const {
 Error YamlNode::ErrorAt(const std::string& key, const std::string& what) const {
   YAML::Node located = node_;
   if (!key.empty() && node_.IsMap() && node_[key].IsDefined()) located = node_[key];
-  const std::string where = key.empty() ? (path_.empty() ? std::string("(document)") : path_) : ChildPath(key);
+  const std::string where =
+      key.empty() ? (path_.empty() ? std::string("(document)") : path_) : ChildPath(key);
   return Error(Errc::kInvalidArgument, LinePrefix(*file_, located) + ": " + where + ": " + what);
 }
 
@@ -126,7 +127,8 @@ Status YamlNode::Get(const std::string& key, std::vector<double>* out) const {
   std::vector<double> values;
   for (std::size_t i = 0; i < v.size(); ++i) {
     const auto d = ConvertScalar<double>(v[i]);
-    if (!d) return ErrorAt(key, "element " + std::to_string(i) + ": expected a number, got " + Describe(v[i]));
+    if (!d)
+      return ErrorAt(key, "element " + std::to_string(i) + ": expected a number, got " + Describe(v[i]));
     values.push_back(*d);
   }
   *out = std::move(values);
@@ -232,7 +234,8 @@ Expected<YamlNode> LoadYamlString(const std::string& text, const std::string& na
     }
     return YamlNode(root, "", file);
   } catch (const YAML::Exception& e) {
-    return Error(Errc::kParse, name + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax error: " + e.msg);
+    return Error(Errc::kParse,
+                 name + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax error: " + e.msg);
   }
 }
 

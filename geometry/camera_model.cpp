@@ -46,7 +46,8 @@ std::optional<Eigen::Vector2d> UndistortNormalized(const std::array<double, 5>& 
   return p;
 }
 
-std::optional<Eigen::Vector2d> PixelToNormalized(const CameraIntrinsics& camera, const Eigen::Vector2d& pixel) {
+std::optional<Eigen::Vector2d> PixelToNormalized(const CameraIntrinsics& camera,
+                                                 const Eigen::Vector2d& pixel) {
   const Eigen::Vector2d distorted((pixel.x() - camera.cx) / camera.fx, (pixel.y() - camera.cy) / camera.fy);
   return UndistortNormalized(camera.distortion, distorted);
 }
@@ -54,8 +55,8 @@ std::optional<Eigen::Vector2d> PixelToNormalized(const CameraIntrinsics& camera,
 Rigid3d Rigid3d::FromRodrigues(const Eigen::Vector3d& rvec, const Eigen::Vector3d& tvec) {
   Rigid3d out;
   const double angle = rvec.norm();
-  out.rotation = angle < 1e-15 ? Eigen::Matrix3d::Identity()
-                               : Eigen::AngleAxisd(angle, rvec / angle).toRotationMatrix();
+  out.rotation =
+      angle < 1e-15 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(angle, rvec / angle).toRotationMatrix();
   out.translation = tvec;
   return out;
 }
@@ -65,13 +66,15 @@ Eigen::Vector3d Rigid3d::Rodrigues() const {
   return aa.axis() * aa.angle();
 }
 
-std::optional<Eigen::Vector2d> PixelToWorldPlane(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+std::optional<Eigen::Vector2d> PixelToWorldPlane(const CameraIntrinsics& camera,
+                                                 const Rigid3d& cam_from_world,
                                                  const Eigen::Vector2d& pixel) {
   const auto normalized = PixelToNormalized(camera, pixel);
   if (!normalized) return std::nullopt;
   const Rigid3d world_from_cam = cam_from_world.Inverse();
   const Eigen::Vector3d origin = world_from_cam.translation;
-  const Eigen::Vector3d direction = world_from_cam.rotation * Eigen::Vector3d(normalized->x(), normalized->y(), 1);
+  const Eigen::Vector3d direction =
+      world_from_cam.rotation * Eigen::Vector3d(normalized->x(), normalized->y(), 1);
   if (std::abs(direction.z()) < 1e-12) return std::nullopt;
   const double s = -origin.z() / direction.z();
   if (!(s > 0)) return std::nullopt;

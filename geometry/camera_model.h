@@ -57,7 +57,8 @@ std::optional<Eigen::Vector2d> UndistortNormalized(const std::array<double, 5>& 
                                                    const Eigen::Vector2d& distorted);
 
 // Pixel -> undistorted normalised coordinates (the ray direction (x, y, 1) in the camera frame).
-std::optional<Eigen::Vector2d> PixelToNormalized(const CameraIntrinsics& camera, const Eigen::Vector2d& pixel);
+std::optional<Eigen::Vector2d> PixelToNormalized(const CameraIntrinsics& camera,
+                                                 const Eigen::Vector2d& pixel);
 
 // A rigid transform target_from_source: x_target = rotation * x_source + translation.
 struct Rigid3d {
@@ -79,8 +80,8 @@ struct Rigid3d {
 // Intersects the ray through `pixel` with the world plane z = 0 (the observation window / board plane
 // in the paper's world frame). Returns the world point's (x, y); nullopt when the ray misses the plane
 // (parallel, or the plane is behind the camera).
-std::optional<Eigen::Vector2d> PixelToWorldPlane(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
-                                                 const Eigen::Vector2d& pixel);
+std::optional<Eigen::Vector2d> PixelToWorldPlane(const CameraIntrinsics& camera,
+                                                 const Rigid3d& cam_from_world, const Eigen::Vector2d& pixel);
 
 // A camera looking at the world plane z = 0 from `camera_position` (world frame, z > 0), aimed at
 // `look_at` on the plane, with the image x axis as close to +world x as possible. The image's down

@@ -43,9 +43,9 @@ class SpeckleTexture final : public PlaneTexture {
   PlaneRect Bounds() const override { return spec_.region_mm; }
 
   // IntensityAt on a regular grid: (*out)(j, i) = IntensityAt(x0 + i * step, y0 + j * step), or `outside`
-  // where that point is outside the region; out is CV_32FC1 and its size sets the grid. Splats each dot into
-  // the samples within its cut-off with a separable Gaussian, so the cost grows with the dots, not with
-  // samples x neighbouring dots (the streaming renderer rasterises millions of samples this way).
+  // where that point is outside the region; out is CV_32FC1, its size sets the grid, step_mm > 0. Splats each
+  // dot into the samples within its cut-off with a separable Gaussian, so the cost grows with the dots, not
+  // with samples x neighbouring dots (the streaming renderer rasterises millions of samples this way).
   void SampleGrid(double x0_mm, double y0_mm, double step_mm, float outside, cv::Mat* out) const;
 
   const SpeckleSpec& spec() const { return spec_; }

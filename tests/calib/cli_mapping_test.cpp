@@ -2,7 +2,6 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include "common/cli.h"
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +12,7 @@
 #include "calib/cli.h"
 #include "calib/field_io.h"
 #include "calib/pose_yaml.h"
+#include "common/cli.h"
 #include "render/charuco_texture.h"
 #include "render/exact_renderer.h"
 

@@ -56,7 +56,8 @@ TEST(YamlReader, ChoiceAndSyntaxError) {
   std::string mode = "still";
   const Status s = doc->GetChoice("mode", {"still", "burst", "gate"}, &mode, true);
   ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.error().message().find("expected one of {still, burst, gate}, got 'strobe'"), std::string::npos);
+  EXPECT_NE(s.error().message().find("expected one of {still, burst, gate}, got 'strobe'"),
+            std::string::npos);
 
   auto bad = LoadYamlString("a: [1, 2\nb: 3\n", "broken.yaml");
   ASSERT_FALSE(bad.ok());

@@ -62,8 +62,11 @@ std::vector<int> NodesUnder(const fs::path& dir) {
     const std::string name = entry.path().filename().string();
     if (name.find_first_not_of("0123456789") != std::string::npos) continue;
     std::string cmdline = Slurp(entry.path() / "cmdline");
+    // argv[0] must be the node itself: the demo's own command line names camrig-node too (--node-binary).
+    const std::string argv0 = cmdline.substr(0, cmdline.find('\0'));
     std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
-    if (cmdline.find("camrig-node") != std::string::npos && cmdline.find(dir.string()) != std::string::npos) {
+    const bool is_node = argv0.size() >= 11 && argv0.compare(argv0.size() - 11, 11, "camrig-node") == 0;
+    if (is_node && cmdline.find(dir.string()) != std::string::npos) {
       pids.push_back(std::stoi(name));
     }
   }
