@@ -31,7 +31,7 @@ fi
 export PKG_CONFIG_PATH="$pkg_config_path${PKG_CONFIG_PATH:+:$PKG_CONFIG_PATH}"
 export LD_LIBRARY_PATH="$ld_library_path${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 
-cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMRIG_WERROR=ON
+cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMRIG_WERROR=ON -DCAMRIG_BUILD_BENCH=OFF
 
 # The point of this build is the other generation: refuse to pass if the system's libraries were
 # picked up instead of the prefix's.
