@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "board/opencv_board.h"
+#include "tests/support/temp_dir_test.h"
 
 namespace camrig {
 namespace {
@@ -195,22 +196,7 @@ TEST(CharucoBoard, RejectsBadSpecs) {
   EXPECT_FALSE(CharucoBoard::Create(Spec(1, 5)).ok());
 }
 
-class BoardYaml : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("camrig_board_yaml_" + std::to_string(getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string Write(const std::string& name, const std::string& text) {
-    const std::string path = (dir_ / name).string();
-    std::ofstream(path) << text;
-    return path;
-  }
-  std::filesystem::path dir_;
-};
+class BoardYaml : public testing_support::TempDirTest {};
 
 TEST_F(BoardYaml, RoundTrip) {
   CharucoBoardSpec spec = Spec(9, 6, true);

@@ -7,26 +7,12 @@
 
 #include "calib/field_io.h"
 #include "common/atomic_file.h"
+#include "tests/support/temp_dir_test.h"
 
 namespace camrig::calib {
 namespace {
 
-class FieldIoCsv : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("camrig_field_io_csv_" + std::to_string(getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string Write(const std::string& name, const std::string& text) {
-    const std::string path = (dir_ / name).string();
-    std::ofstream(path) << text;
-    return path;
-  }
-  std::filesystem::path dir_;
-};
+class FieldIoCsv : public testing_support::TempDirTest {};
 
 TEST_F(FieldIoCsv, ReadsPixelsDisplacementsAndPassesColumnsThrough) {
   const std::string path = Write("in.csv",
