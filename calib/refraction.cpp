@@ -20,14 +20,10 @@ std::optional<Eigen::Vector2d> PixelToWorldPlaneThroughWindow(const CameraIntrin
                                                               const Rigid3d& cam_from_world,
                                                               const FlatWindow& window,
                                                               const Eigen::Vector2d& pixel) {
-  const auto normalized = PixelToNormalized(camera, pixel);
-  if (!normalized) return std::nullopt;
-  const Rigid3d world_from_cam = cam_from_world.Inverse();
-  const Eigen::Vector3d origin = world_from_cam.translation;
-  const Eigen::Vector3d direction =
-      world_from_cam.rotation * Eigen::Vector3d(normalized->x(), normalized->y(), 1);
+  const auto ray = PixelRayInWorld(camera, cam_from_world, pixel);
+  if (!ray) return std::nullopt;
   Eigen::Vector2d hit;
-  if (!TraceThroughWindowToPlane(origin.data(), direction.data(), window.thickness_mm,
+  if (!TraceThroughWindowToPlane(ray->origin.data(), ray->direction.data(), window.thickness_mm,
                                  window.refractive_index, hit.data())) {
     return std::nullopt;
   }

@@ -66,19 +66,24 @@ Eigen::Vector3d Rigid3d::Rodrigues() const {
   return aa.axis() * aa.angle();
 }
 
-std::optional<Eigen::Vector2d> PixelToWorldPlane(const CameraIntrinsics& camera,
-                                                 const Rigid3d& cam_from_world,
-                                                 const Eigen::Vector2d& pixel) {
+std::optional<WorldRay> PixelRayInWorld(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+                                        const Eigen::Vector2d& pixel) {
   const auto normalized = PixelToNormalized(camera, pixel);
   if (!normalized) return std::nullopt;
   const Rigid3d world_from_cam = cam_from_world.Inverse();
-  const Eigen::Vector3d origin = world_from_cam.translation;
-  const Eigen::Vector3d direction =
-      world_from_cam.rotation * Eigen::Vector3d(normalized->x(), normalized->y(), 1);
-  if (std::abs(direction.z()) < 1e-12) return std::nullopt;
-  const double s = -origin.z() / direction.z();
+  return WorldRay{world_from_cam.translation,
+                  world_from_cam.rotation * Eigen::Vector3d(normalized->x(), normalized->y(), 1)};
+}
+
+std::optional<Eigen::Vector2d> PixelToWorldPlane(const CameraIntrinsics& camera,
+                                                 const Rigid3d& cam_from_world,
+                                                 const Eigen::Vector2d& pixel) {
+  const auto ray = PixelRayInWorld(camera, cam_from_world, pixel);
+  if (!ray) return std::nullopt;
+  if (std::abs(ray->direction.z()) < 1e-12) return std::nullopt;
+  const double s = -ray->origin.z() / ray->direction.z();
   if (!(s > 0)) return std::nullopt;
-  const Eigen::Vector3d hit = origin + s * direction;
+  const Eigen::Vector3d hit = ray->origin + s * ray->direction;
   return Eigen::Vector2d(hit.x(), hit.y());
 }
 

@@ -77,6 +77,15 @@ struct Rigid3d {
   Eigen::Vector3d Rodrigues() const;  // rotation as an axis-angle vector (OpenCV rvec)
 };
 
+// The ray through `pixel` in the world frame: it starts at the camera centre and points through the
+// undistorted pixel (direction not normalised). nullopt where undistortion does not converge.
+struct WorldRay {
+  Eigen::Vector3d origin;
+  Eigen::Vector3d direction;
+};
+std::optional<WorldRay> PixelRayInWorld(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+                                        const Eigen::Vector2d& pixel);
+
 // Intersects the ray through `pixel` with the world plane z = 0 (the observation window / board plane
 // in the paper's world frame). Returns the world point's (x, y); nullopt when the ray misses the plane
 // (parallel, or the plane is behind the camera).
