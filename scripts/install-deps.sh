@@ -10,7 +10,7 @@ packages=(
   libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libsystemd-dev libgpiod-dev libcamera-dev libmatio-dev libcpp-httplib-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  systemd iproute2 util-linux procps
+  systemd iproute2 util-linux procps shellcheck
 )
 if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206
