@@ -12,21 +12,12 @@
 #include "calib/refraction.h"
 #include "calib/transform.h"
 #include "geometry/camera_model.h"
+#include "tests/support/pi_camera.h"
 
 namespace camrig::calib {
 namespace {
 
-CameraIntrinsics PiCamera() {
-  CameraIntrinsics c;
-  c.width = 3280;
-  c.height = 2464;
-  c.fx = 2714.3;
-  c.fy = 2712.9;
-  c.cx = 1646.7;
-  c.cy = 1227.4;
-  c.distortion = {0.18, -0.45, 0.0012, -0.0008, 0.30};
-  return c;
-}
+CameraIntrinsics PiCamera() { return testing_support::PiCameraV2FullResolution(); }
 
 // The point on the window's outer face (z = T) where the light from `world` (on z = 0) to the camera centre
 // refracts: the stationary point of the optical path |C - Q| + n |Q - P|. Q lies on the segment between the

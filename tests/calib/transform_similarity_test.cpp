@@ -10,21 +10,12 @@
 #include "calib/similarity.h"
 #include "calib/transform.h"
 #include "geometry/camera_model.h"
+#include "tests/support/pi_camera.h"
 
 namespace camrig::calib {
 namespace {
 
-CameraIntrinsics PiCamera() {
-  CameraIntrinsics c;
-  c.width = 3280;
-  c.height = 2464;
-  c.fx = 2714.3;
-  c.fy = 2712.9;
-  c.cx = 1646.7;
-  c.cy = 1227.4;
-  c.distortion = {0.18, -0.45, 0.0012, -0.0008, 0.30};
-  return c;
-}
+CameraIntrinsics PiCamera() { return testing_support::PiCameraV2FullResolution(); }
 
 struct TiltErrors {
   double similarity_max_mm = 0;
