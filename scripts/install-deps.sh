@@ -10,6 +10,7 @@ packages=(
   libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libsystemd-dev libgpiod-dev libcamera-dev libmatio-dev libcpp-httplib-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  zlib1g-dev libtiff-dev pngcheck python3-pil python3-numpy
   systemd iproute2 util-linux procps shellcheck
 )
 if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then

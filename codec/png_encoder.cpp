@@ -1,0 +1,261 @@
+#include "codec/png_encoder.h"
+
+#include <zlib.h>
+
+#include <algorithm>
+#include <array>
+#include <cstring>
+#include <optional>
+#include <string>
+
+#include "codec/task_pool.h"
+
+namespace camrig {
+namespace {
+
+// Rows filtered into the scratch buffer before each deflate call: large enough to amortise the
+// call, small enough to stay in cache (a 3280-px 16-bit row is 6.5 kB).
+constexpr int kChunkRows = 16;
+
+void AppendU32(std::vector<std::uint8_t>* out, std::uint32_t v) {
+  const std::array<std::uint8_t, 4> bytes = {static_cast<std::uint8_t>(v >> 24),
+                                             static_cast<std::uint8_t>(v >> 16),
+                                             static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v)};
+  out->insert(out->end(), bytes.begin(), bytes.end());
+}
+
+// One PNG chunk: length, type, data, CRC-32 over type and data.
+void AppendChunk(std::vector<std::uint8_t>* out, const char type[4], const std::uint8_t* data,
+                 std::size_t size, std::uint32_t data_crc_seed = 0, bool data_crc_known = false) {
+  AppendU32(out, static_cast<std::uint32_t>(size));
+  const auto* type_bytes = reinterpret_cast<const std::uint8_t*>(type);
+  out->insert(out->end(), type_bytes, type_bytes + 4);
+  if (size > 0) out->insert(out->end(), data, data + size);
+  uLong crc = crc32(0L, type_bytes, 4);
+  if (data_crc_known) {
+    crc = crc32_combine(crc, data_crc_seed, static_cast<z_off_t>(size));
+  } else if (size > 0) {
+    crc = crc32(crc, data, static_cast<uInt>(size));
+  }
+  AppendU32(out, static_cast<std::uint32_t>(crc));
+}
+
+// A row as PNG stores it: 8-bit as is, 16-bit samples big-endian.
+const std::uint8_t* PngRow(const GreyImageView& image, int y, std::uint8_t* scratch) {
+  if (image.bit_depth == 8) return image.row(y);
+  const auto* src = reinterpret_cast<const std::uint16_t*>(image.row(y));
+  for (int x = 0; x < image.width; ++x) {
+    scratch[2 * x] = static_cast<std::uint8_t>(src[x] >> 8);
+    scratch[2 * x + 1] = static_cast<std::uint8_t>(src[x] & 0xff);
+  }
+  return scratch;
+}
+
+// Filters one row (n bytes, bpp bytes per pixel) into out; prev is the row above (zeros for row 0).
+// Encoding needs only original samples, so every filter here is a loop GCC vectorises.
+void FilterRow(PngFilter filter, const std::uint8_t* cur, const std::uint8_t* prev, std::size_t n,
+               std::size_t bpp, std::uint8_t* out) {
+  switch (filter) {
+    case PngFilter::kNone:
+      std::memcpy(out, cur, n);
+      return;
+    case PngFilter::kSub:
+      for (std::size_t i = 0; i < bpp && i < n; ++i) out[i] = cur[i];
+      for (std::size_t i = bpp; i < n; ++i) out[i] = static_cast<std::uint8_t>(cur[i] - cur[i - bpp]);
+      return;
+    case PngFilter::kUp:
+      for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<std::uint8_t>(cur[i] - prev[i]);
+      return;
+    case PngFilter::kPaeth:
+      // The first pixel has no left neighbour: a = c = 0 makes the Paeth predictor the byte above.
+      for (std::size_t i = 0; i < bpp && i < n; ++i) out[i] = static_cast<std::uint8_t>(cur[i] - prev[i]);
+      for (std::size_t i = bpp; i < n; ++i) {
+        const int a = cur[i - bpp], b = prev[i], c = prev[i - bpp];
+        const int pa = std::abs(b - c), pb = std::abs(a - c), pc = std::abs(a + b - 2 * c);
+        const int pred = (pa <= pb && pa <= pc) ? a : (pb <= pc ? b : c);
+        out[i] = static_cast<std::uint8_t>(cur[i] - pred);
+      }
+      return;
+  }
+}
+
+int ZlibStrategy(PngStrategy s) {
+  return s == PngStrategy::kHuffman ? Z_HUFFMAN_ONLY : s == PngStrategy::kRle ? Z_RLE : Z_DEFAULT_STRATEGY;
+}
+
+// One row band, filtered and deflated on its own.
+struct Band {
+  int first_row = 0;
+  int rows = 0;
+  bool last = false;
+  std::vector<std::uint8_t> deflated;
+  std::uint32_t adler = 1;  // adler32 of the band's filtered bytes
+  std::uint32_t crc = 0;    // crc32 of `deflated`
+  std::size_t filtered_bytes = 0;
+  std::optional<Error> error;
+};
+
+// Deflates a band as raw deflate blocks. A band that is not the last ends with Z_SYNC_FLUSH: an
+// empty stored block that leaves the stream on a byte boundary with BFINAL clear, so the next band's
+// blocks follow directly (pigz's scheme). Bands share no dictionary: each starts a fresh deflate
+// stream, which costs nothing for Huffman/RLE (they never look back further than a run) and a
+// little for LZ77. The last band ends with Z_FINISH (BFINAL set).
+//
+// Why zlib and not libdeflate: libdeflate cannot end a segment without BFINAL on a byte boundary,
+// and on speckle frames zlib's Huffman-only mode is as fast as libdeflate level 1 and 1-8 % smaller
+// (measured on 3280x2464 8- and 16-bit frames; docs/benchmarks.md), because sensor noise leaves
+// LZ77 almost nothing to find.
+void DeflateBand(const GreyImageView& image, const PngOptions& options, Band* band) {
+  const std::size_t row_bytes = image.row_bytes();
+  const std::size_t bpp = image.sample_bytes();
+  const std::size_t filtered_row = row_bytes + 1;
+  band->filtered_bytes = filtered_row * static_cast<std::size_t>(band->rows);
+
+  z_stream z{};
+  const int level = std::clamp(options.level, 0, 9);
+  if (deflateInit2(&z, level, Z_DEFLATED, -15, 9, ZlibStrategy(options.strategy)) != Z_OK) {
+    band->error = Error(Errc::kInternal, "zlib deflateInit2 failed");
+    return;
+  }
+  band->deflated.resize(deflateBound(&z, static_cast<uLong>(band->filtered_bytes)) + 64);
+  z.next_out = band->deflated.data();
+  z.avail_out = static_cast<uInt>(band->deflated.size());
+
+  std::vector<std::uint8_t> chunk(filtered_row * kChunkRows);
+  std::vector<std::uint8_t> be_cur(row_bytes), be_prev(row_bytes);
+  const std::vector<std::uint8_t> zeros(row_bytes, 0);
+  const std::uint8_t* prev =
+      band->first_row == 0 ? zeros.data() : PngRow(image, band->first_row - 1, be_prev.data());
+  uLong adler = adler32(0L, nullptr, 0);
+  int status = Z_OK;
+  for (int y0 = band->first_row; y0 < band->first_row + band->rows && status == Z_OK; y0 += kChunkRows) {
+    const int n = std::min(kChunkRows, band->first_row + band->rows - y0);
+    for (int r = 0; r < n; ++r) {
+      std::uint8_t* out = chunk.data() + filtered_row * static_cast<std::size_t>(r);
+      const std::uint8_t* cur = PngRow(image, y0 + r, be_cur.data());
+      out[0] = static_cast<std::uint8_t>(options.filter);
+      FilterRow(options.filter, cur, prev, row_bytes, bpp, out + 1);
+      if (image.bit_depth == 16) {
+        be_prev.swap(be_cur);
+        prev = be_prev.data();
+      } else {
+        prev = cur;
+      }
+    }
+    const std::size_t in_bytes = filtered_row * static_cast<std::size_t>(n);
+    adler = adler32(adler, chunk.data(), static_cast<uInt>(in_bytes));
+    const bool end = y0 + n == band->first_row + band->rows;
+    z.next_in = chunk.data();
+    z.avail_in = static_cast<uInt>(in_bytes);
+    // deflateBound covers the whole band, so one call always consumes the chunk.
+    status = deflate(&z, end ? (band->last ? Z_FINISH : Z_SYNC_FLUSH) : Z_NO_FLUSH);
+    if (status == Z_STREAM_END) status = Z_OK;
+    if (z.avail_in != 0 && status == Z_OK) status = Z_BUF_ERROR;
+  }
+  if (status != Z_OK) {
+    band->error = Error(Errc::kInternal, "zlib deflate failed (" + std::to_string(status) + ")");
+  }
+  band->deflated.resize(band->deflated.size() - z.avail_out);
+  deflateEnd(&z);
+  band->adler = static_cast<std::uint32_t>(adler);
+  band->crc =
+      static_cast<std::uint32_t>(crc32(0L, band->deflated.data(), static_cast<uInt>(band->deflated.size())));
+}
+
+std::vector<Band> SplitIntoBands(const GreyImageView& image, const PngOptions& options) {
+  // With more than one thread, two bands per thread: a core slowed by other work on a shared
+  // machine then holds up a quarter of the frame rather than half of it.
+  const int wanted = options.threads <= 1 ? 1 : 2 * options.threads;
+  const int most = std::max(1, image.height / std::max(1, options.min_band_rows));
+  const int count = std::clamp(wanted, 1, most);
+  std::vector<Band> bands(static_cast<std::size_t>(count));
+  for (int i = 0; i < count; ++i) {
+    bands[i].first_row = image.height * i / count;
+    bands[i].rows = image.height * (i + 1) / count - bands[i].first_row;
+  }
+  bands.back().last = true;
+  return bands;
+}
+
+}  // namespace
+
+std::string_view PngFilterName(PngFilter filter) {
+  switch (filter) {
+    case PngFilter::kNone:
+      return "none";
+    case PngFilter::kSub:
+      return "sub";
+    case PngFilter::kUp:
+      return "up";
+    case PngFilter::kPaeth:
+      return "paeth";
+  }
+  return "unknown";
+}
+
+std::string_view PngStrategyName(PngStrategy strategy) {
+  return strategy == PngStrategy::kHuffman ? "huffman" : strategy == PngStrategy::kRle ? "rle" : "lz77";
+}
+
+Status CheckGreyImage(const GreyImageView& image) {
+  if (image.data == nullptr || image.width <= 0 || image.height <= 0) {
+    return Error(Errc::kInvalidArgument, "empty image");
+  }
+  if (image.bit_depth != 8 && image.bit_depth != 16) {
+    return Error(Errc::kInvalidArgument,
+                 "expected 8 or 16 bits per sample, got " + std::to_string(image.bit_depth));
+  }
+  if (image.stride < image.row_bytes()) {
+    return Error(Errc::kInvalidArgument, "row stride " + std::to_string(image.stride) +
+                                             " is shorter than a row (" + std::to_string(image.row_bytes()) +
+                                             " bytes)");
+  }
+  // PNG limits: 2^31 - 1 pixels per side; zlib's uInt counts a band's bytes.
+  if (static_cast<double>(image.row_bytes() + 1) * image.height > 4.0e9) {
+    return Error(Errc::kInvalidArgument, "image too large for one PNG band");
+  }
+  return OkStatus();
+}
+
+PngEncoder::PngEncoder(const PngOptions& options)
+    : options_(options), pool_(std::make_unique<TaskPool>(std::max(0, options.threads - 1))) {}
+
+PngEncoder::~PngEncoder() = default;
+
+Expected<std::vector<std::uint8_t>> PngEncoder::Encode(const GreyImageView& image) const {
+  CAMRIG_RETURN_IF_ERROR(CheckGreyImage(image));
+  std::vector<Band> bands = SplitIntoBands(image, options_);
+  pool_->RunBatch(bands.size(), [&](std::size_t i) { DeflateBand(image, options_, &bands[i]); });
+
+  std::size_t total = 8 + 25 + 12 + 6 + 4 + 12 + 12;
+  uLong adler = adler32(0L, nullptr, 0);
+  for (const Band& b : bands) {
+    if (b.error) return *b.error;
+    total += b.deflated.size() + 12;
+    adler = adler32_combine(adler, b.adler, static_cast<z_off_t>(b.filtered_bytes));
+  }
+  std::vector<std::uint8_t> out;
+  out.reserve(total);
+  static constexpr std::array<std::uint8_t, 8> kSignature = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  out.insert(out.end(), kSignature.begin(), kSignature.end());
+
+  std::vector<std::uint8_t> ihdr;
+  AppendU32(&ihdr, static_cast<std::uint32_t>(image.width));
+  AppendU32(&ihdr, static_cast<std::uint32_t>(image.height));
+  // bit depth, colour type 0 (grey), compression 0, filter method 0, no interlace
+  ihdr.insert(ihdr.end(), {static_cast<std::uint8_t>(image.bit_depth), 0, 0, 0, 0});
+  AppendChunk(&out, "IHDR", ihdr.data(), ihdr.size());
+
+  // The zlib header in an IDAT of its own (CMF 0x78: deflate, 32 K window; FLG 0x01: check bits,
+  // "fastest"), then one IDAT per band with its CRC computed on the band's core, then the adler32.
+  static constexpr std::array<std::uint8_t, 2> kZlibHeader = {0x78, 0x01};
+  AppendChunk(&out, "IDAT", kZlibHeader.data(), kZlibHeader.size());
+  for (const Band& b : bands) AppendChunk(&out, "IDAT", b.deflated.data(), b.deflated.size(), b.crc, true);
+  std::vector<std::uint8_t> trailer;
+  AppendU32(&trailer, static_cast<std::uint32_t>(adler));
+  AppendChunk(&out, "IDAT", trailer.data(), trailer.size());
+  AppendChunk(&out, "IEND", nullptr, 0);
+  return out;
+}
+
+}  // namespace camrig
