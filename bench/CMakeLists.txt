@@ -16,3 +16,9 @@ endif()
 if(TARGET camrig_calib AND TARGET camrig_render)
   camrig_add_executable(bench_calib SOURCES calib_bench.cpp DEPS camrig_calib camrig_render)
 endif()
+
+# Codecs: camrig's PNG/TIFF/PGM encoders vs OpenCV's PNG and raw write + fsync, 8 MP 8/16-bit.
+if(TARGET camrig_capture)
+  camrig_add_executable(bench_codecs SOURCES codec_bench.cpp DEPS camrig_capture CLI11::CLI11)
+  target_compile_definitions(bench_codecs PRIVATE CAMRIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

@@ -1,5 +1,9 @@
 #include "capture/frame_writer.h"
 
+#include <sched.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
 
@@ -15,7 +19,113 @@ Status CheckGrey(const cv::Mat& image) {
   return OkStatus();
 }
 
+GreyImageView ViewOf(const cv::Mat& image) {
+  return GreyImageView{image.data, image.cols, image.rows, image.step[0], image.depth() == CV_16U ? 16 : 8};
+}
+
+PngOptions PngOptionsFor(const EncodeOptions& o) {
+  PngOptions png;
+  png.filter = o.encoder.png_filter;
+  png.strategy = o.encoder.png_strategy;
+  png.level = o.png_compression;
+  png.threads = o.encoder.threads > 0 ? o.encoder.threads : AvailableCores();
+  if (o.format != ImageFormat::kPng || o.encoder.png_encoder != PngBackend::kCamrig) png.threads = 1;
+  return png;
+}
+
+Expected<std::vector<unsigned char>> EncodePngWithOpenCv(const cv::Mat& image, int png_compression) {
+  std::vector<unsigned char> out;
+  try {
+    if (!cv::imencode(".png", image, out, {cv::IMWRITE_PNG_COMPRESSION, png_compression})) {
+      return Error(Errc::kInternal, "OpenCV could not encode a PNG image");
+    }
+  } catch (const cv::Exception& e) {
+    return Error(Errc::kInternal, std::string("OpenCV encoding PNG: ") + e.what());
+  }
+  return out;
+}
+
 }  // namespace
+
+int AvailableCores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) != 0) return 1;
+  return std::max(1, CPU_COUNT(&set));
+}
+
+Status ParseEncoderConfig(const YamlNode& node, EncoderConfig* out) {
+  std::string backend = "camrig";
+  CAMRIG_RETURN_IF_ERROR(node.GetChoice("png_encoder", {"camrig", "opencv"}, &backend, false));
+  out->png_encoder = backend == "camrig" ? PngBackend::kCamrig : PngBackend::kOpenCv;
+  std::string filter = "paeth";
+  CAMRIG_RETURN_IF_ERROR(node.GetChoice("png_filter", {"none", "sub", "up", "paeth"}, &filter, false));
+  out->png_filter = filter == "none"  ? PngFilter::kNone
+                    : filter == "sub" ? PngFilter::kSub
+                    : filter == "up"  ? PngFilter::kUp
+                                      : PngFilter::kPaeth;
+  std::string strategy = "huffman";
+  CAMRIG_RETURN_IF_ERROR(node.GetChoice("png_strategy", {"huffman", "rle", "lz77"}, &strategy, false));
+  out->png_strategy = strategy == "huffman" ? PngStrategy::kHuffman
+                      : strategy == "rle"   ? PngStrategy::kRle
+                                            : PngStrategy::kLz77;
+  if (out->png_encoder == PngBackend::kOpenCv && (node.Has("png_filter") || node.Has("png_strategy"))) {
+    return node.ErrorAt(node.Has("png_filter") ? "png_filter" : "png_strategy",
+                        "applies to png_encoder: camrig only (OpenCV chooses its own filters); remove it");
+  }
+  std::string tiff = "none";
+  CAMRIG_RETURN_IF_ERROR(node.GetChoice("tiff_compression", {"none", "deflate", "lzw"}, &tiff, false));
+  out->tiff_compression = tiff == "none"      ? TiffCompression::kNone
+                          : tiff == "deflate" ? TiffCompression::kDeflate
+                                              : TiffCompression::kLzw;
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("encoder_threads", 0, 64, &out->threads, false));
+  return OkStatus();
+}
+
+nlohmann::json EncoderConfigToJson(const EncoderConfig& c) {
+  return {{"png_encoder", c.png_encoder == PngBackend::kCamrig ? "camrig" : "opencv"},
+          {"png_filter", PngFilterName(c.png_filter)},
+          {"png_strategy", PngStrategyName(c.png_strategy)},
+          {"tiff_compression", TiffCompressionName(c.tiff_compression)},
+          {"encoder_threads", c.threads}};
+}
+
+std::vector<std::string> EncoderWarnings(const EncodeOptions& o) {
+  std::vector<std::string> warnings;
+  if (o.format == ImageFormat::kTiff && o.encoder.tiff_compression == TiffCompression::kLzw) {
+    warnings.push_back("storage.tiff_compression lzw: " + TiffCompressionCost(TiffCompression::kLzw));
+  }
+  if (o.format == ImageFormat::kPng && o.encoder.png_encoder == PngBackend::kOpenCv) {
+    warnings.push_back(
+        "storage.png_encoder opencv: libpng through OpenCV is 3-4x slower than png_encoder: camrig on "
+        "speckle "
+        "frames for files of about the same size (docs/benchmarks.md)");
+  }
+  return warnings;
+}
+
+FrameEncoder::FrameEncoder(const EncodeOptions& options) : options_(options), png_(PngOptionsFor(options)) {
+  for (const std::string& w : EncoderWarnings(options_)) spdlog::warn("{}", w);
+}
+
+Expected<std::vector<unsigned char>> FrameEncoder::Encode(const cv::Mat& image) const {
+  CAMRIG_RETURN_IF_ERROR(CheckGrey(image));
+  switch (options_.format) {
+    case ImageFormat::kPgm:
+      return EncodePgm(image);
+    case ImageFormat::kPng:
+      if (options_.encoder.png_encoder == PngBackend::kOpenCv)
+        return EncodePngWithOpenCv(image, options_.png_compression);
+      return png_.Encode(ViewOf(image));
+    case ImageFormat::kTiff: {
+      TiffOptions tiff;
+      tiff.compression = options_.encoder.tiff_compression;
+      tiff.deflate_level = std::max(1, options_.png_compression);
+      return EncodeTiff(ViewOf(image), tiff);
+    }
+  }
+  return Error(Errc::kInternal, "unknown image format");
+}
 
 Expected<std::vector<unsigned char>> EncodePgm(const cv::Mat& image) {
   CAMRIG_RETURN_IF_ERROR(CheckGrey(image));
@@ -43,26 +153,11 @@ Expected<std::vector<unsigned char>> EncodePgm(const cv::Mat& image) {
 
 Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageFormat format,
                                                  int png_compression) {
-  CAMRIG_RETURN_IF_ERROR(CheckGrey(image));
-  if (format == ImageFormat::kPgm) return EncodePgm(image);
-  std::vector<unsigned char> out;
-  std::vector<int> params;
-  std::string ext;
-  if (format == ImageFormat::kPng) {
-    ext = ".png";
-    params = {cv::IMWRITE_PNG_COMPRESSION, png_compression};
-  } else {
-    ext = ".tiff";
-    params = {cv::IMWRITE_TIFF_COMPRESSION, 5};  // LZW: lossless
-  }
-  try {
-    if (!cv::imencode(ext, image, out, params)) {
-      return Error(Errc::kInternal, "OpenCV could not encode a " + ext + " image");
-    }
-  } catch (const cv::Exception& e) {
-    return Error(Errc::kInternal, "OpenCV encoding " + ext + ": " + e.what());
-  }
-  return out;
+  EncodeOptions options;
+  options.format = format;
+  options.png_compression = png_compression;
+  options.encoder.threads = 1;
+  return FrameEncoder(options).Encode(image);
 }
 
 nlohmann::json SidecarJson(const FrameRecord& r, bool spooled, const CounterValues& counters) {

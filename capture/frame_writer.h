@@ -1,5 +1,5 @@
-// Turning a kept frame into bytes: lossless image encoders (PNG, TIFF, PGM) and the JSON sidecar
-// (docs/contracts.md). Pure functions; the files are written by FrameSink.
+// Turning a kept frame into bytes: lossless image encoders (PNG, TIFF, PGM; codec/) and the JSON
+// sidecar (docs/contracts.md). The files are written by FrameSink.
 #pragma once
 
 #include <cstdint>
@@ -10,8 +10,11 @@
 
 #include "camera/camera.h"
 #include "capture/capture_types.h"
+#include "codec/png_encoder.h"
+#include "codec/tiff_encoder.h"
 #include "common/clock.h"
 #include "common/status.h"
+#include "common/yaml_reader.h"
 
 namespace camrig {
 
@@ -40,7 +43,46 @@ struct FrameRecord {
   std::string sidecar_name() const { return stem + ".json"; }
 };
 
-// Lossless encodings of an 8- or 16-bit grey image. png_compression: 0..9 (zlib level).
+// How frames are encoded: the storage.png_* / tiff_compression / encoder_threads keys.
+enum class PngBackend { kCamrig, kOpenCv };  // kOpenCv: cv::imencode (libpng), the slow fallback
+struct EncoderConfig {
+  PngBackend png_encoder = PngBackend::kCamrig;
+  PngFilter png_filter = PngFilter::kPaeth;
+  PngStrategy png_strategy = PngStrategy::kHuffman;
+  TiffCompression tiff_compression = TiffCompression::kNone;
+  int threads = 0;  // cores on one frame (camrig PNG); 0 = every core this process may run on
+};
+
+struct EncodeOptions {
+  ImageFormat format = ImageFormat::kPng;
+  int png_compression = 1;  // zlib level 0..9 (0 = stored)
+  EncoderConfig encoder;
+};
+
+// Reads the encoder keys of `storage:` (png_encoder, png_filter, png_strategy, tiff_compression,
+// encoder_threads); errors name file:line: key. The caller checks for unknown keys.
+Status ParseEncoderConfig(const YamlNode& storage, EncoderConfig* out);
+nlohmann::json EncoderConfigToJson(const EncoderConfig& config);
+// Operator warnings about a choice (LZW on noise); empty when there is nothing to say.
+std::vector<std::string> EncoderWarnings(const EncodeOptions& options);
+// The cores this process may run on (its CPU affinity).
+int AvailableCores();
+
+// Encodes frames with the configured codec; owns the PNG encoder's worker threads. Thread-safe:
+// the writer threads share one FrameEncoder (and so one pool of workers).
+class FrameEncoder {
+ public:
+  explicit FrameEncoder(const EncodeOptions& options);
+  const EncodeOptions& options() const { return options_; }
+  int png_threads() const { return png_.options().threads; }
+  Expected<std::vector<unsigned char>> Encode(const cv::Mat& image) const;
+
+ private:
+  EncodeOptions options_;
+  PngEncoder png_;
+};
+
+// One-off encoding with the default encoder choices on one core (tests, tools).
 Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageFormat format,
                                                  int png_compression);
 // Binary PGM (P5): maxval 255 or 65535 (16-bit samples big-endian, as the format requires).

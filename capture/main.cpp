@@ -7,6 +7,7 @@
 #include "capture/environment_check.h"
 #include "capture/node_config.h"
 #include "capture/node_daemon.h"
+#include "capture/rig_budget.h"
 #include "common/cli.h"
 #include "common/log.h"
 
@@ -46,6 +47,12 @@ int main(int argc, char** argv) {
   if (check_config) {
     const auto problems = camrig::CheckNodeEnvironment(*config);
     for (const auto& p : problems) std::cerr << "camrig-node: " << config_path << ": " << p << "\n";
+    // Budget warnings are advice (frames would be dropped under load), not a failed check.
+    const camrig::RigBudget budget = camrig::MeasureRigBudget(*config);
+    for (const auto& s : budget.statements)
+      std::cout << "camrig-node: " << config_path << ": budget: " << s << "\n";
+    for (const auto& w : budget.warnings)
+      std::cerr << "camrig-node: " << config_path << ": WARNING: " << w << "\n";
     if (!problems.empty()) return 1;
     std::cout << "camrig-node: " << config_path << ": config and environment OK\n";
     return 0;

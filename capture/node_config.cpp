@@ -85,7 +85,8 @@ Status ParseCapture(const YamlNode& node, CaptureConfig* out) {
 
 Status ParseStorage(const YamlNode& node, const NodeConfig& config, StorageConfig* out) {
   CAMRIG_RETURN_IF_ERROR(
-      node.CheckKnownKeys({"path", "marker", "format", "png_compression", "name_template"}));
+      node.CheckKnownKeys({"path", "marker", "format", "png_compression", "name_template", "png_encoder",
+                           "png_filter", "png_strategy", "tiff_compression", "encoder_threads"}));
   CAMRIG_RETURN_IF_ERROR(node.Get("path", &out->path));
   if (out->path.empty() || out->path[0] != '/') return node.ErrorAt("path", "expected an absolute path");
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("marker", &out->marker));
@@ -98,6 +99,7 @@ Status ParseStorage(const YamlNode& node, const NodeConfig& config, StorageConfi
                 : format == "tiff" ? ImageFormat::kTiff
                                    : ImageFormat::kPgm;
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("png_compression", 0, 9, &out->png_compression, false));
+  CAMRIG_RETURN_IF_ERROR(ParseEncoderConfig(node, &out->encoder));
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("name_template", &out->name_template));
   auto names = TemplatePlaceholders(out->name_template);
   if (!names.ok()) return node.ErrorAt("name_template", names.error().message());
@@ -236,6 +238,7 @@ nlohmann::json NodeConfigToJson(const NodeConfig& c) {
                   {"marker", c.storage.marker},
                   {"format", ImageFormatExtension(c.storage.format)},
                   {"png_compression", c.storage.png_compression},
+                  {"encoder", EncoderConfigToJson(c.storage.encoder)},
                   {"name_template", c.storage.name_template}};
   return json{{"source_file", c.source_file},
               {"camera_id", c.camera_id},

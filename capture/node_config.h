@@ -8,6 +8,7 @@
 
 #include "camera/camera.h"
 #include "capture/capture_types.h"
+#include "capture/frame_writer.h"
 #include "common/clock.h"
 #include "common/status.h"
 #include "common/yaml_reader.h"
@@ -35,6 +36,7 @@ struct StorageConfig {
   std::string marker = ".camrig-storage";
   ImageFormat format = ImageFormat::kPng;
   int png_compression = 1;  // 0..9; 1 is fast and still lossless
+  EncoderConfig encoder;    // png_encoder, png_filter, png_strategy, tiff_compression, encoder_threads
   std::string name_template = "{camera}_{frame:06}";
 };
 

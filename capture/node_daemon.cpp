@@ -38,6 +38,7 @@ WriterOptions WriterOptionsFor(const NodeConfig& c) {
   o.queue_frames = static_cast<std::size_t>(c.capture.queue_frames);
   o.format = c.storage.format;
   o.png_compression = c.storage.png_compression;
+  o.encoder = c.storage.encoder;
   return o;
 }
 
@@ -159,6 +160,11 @@ Status NodeDaemon::Init() {
   auto edges = OpenEdgeSource(config_.trigger.line);
   if (!edges.ok()) return std::move(edges).error().WithContext("trigger");
   edges_source_ = std::move(*edges);
+
+  // The encoder self-test runs before the camera and writers compete for the CPU.
+  budget_ = MeasureRigBudget(config_);
+  for (const std::string& s : budget_.statements) spdlog::info("budget: {}", s);
+  for (const std::string& w : budget_.warnings) spdlog::warn("budget: {}", w);
 
   auto camera = OpenCamera(config_.camera);
   if (!camera.ok()) return std::move(camera).error().WithContext("camera");
@@ -558,6 +564,7 @@ nlohmann::json NodeDaemon::StatusJson() {
            {{"description", camera_ ? camera_->Describe() : ""},
             {"frames", frames_seen_},
             {"frame_rate", frame_interval_ns_ > 0 ? 1e9 / frame_interval_ns_ : 0.0}}},
+          {"budget", RigBudgetJson(budget_)},
           {"uptime_s", static_cast<double>(MonotonicNow() - started_) / 1e9},
           {"version", CamrigVersion()}};
 }

@@ -22,6 +22,7 @@
 #include "capture/frame_selector.h"
 #include "capture/frame_sink.h"
 #include "capture/node_config.h"
+#include "capture/rig_budget.h"
 #include "capture/writer_pool.h"
 #include "common/service_notify.h"
 #include "common/status.h"
@@ -97,6 +98,7 @@ class NodeDaemon {
   std::string StatusLine() const;
 
   NodeConfig config_;
+  RigBudget budget_;  // self-test at Init (capture/rig_budget.h), GET /status "budget"
   State state_ = State::kCreated;
   ServiceNotifier notifier_;
   NodeCounters counters_;

@@ -7,7 +7,10 @@
 
 namespace camrig {
 
-WriterPool::WriterPool(const WriterOptions& options, FrameSink* sink) : options_(options), sink_(sink) {}
+WriterPool::WriterPool(const WriterOptions& options, FrameSink* sink)
+    : options_(options),
+      encoder_(EncodeOptions{options.format, options.png_compression, options.encoder}),
+      sink_(sink) {}
 
 WriterPool::~WriterPool() {
   Finish();
@@ -89,7 +92,7 @@ void WriterPool::Run() {
       ++in_progress_;
       lock.unlock();
       WriteCompletion done{job.session_generation, job.record.trigger_index, false};
-      auto encoded = EncodeImage(job.record.image, options_.format, options_.png_compression);
+      auto encoded = encoder_.Encode(job.record.image);
       if (!encoded.ok()) {
         sink_->CountDropped();
         spdlog::error("writer: DROPPED frame {} of session {}: {}", job.record.frame_index,

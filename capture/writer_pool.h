@@ -22,6 +22,7 @@ struct WriterOptions {
   std::size_t queue_frames = 16;
   ImageFormat format = ImageFormat::kPng;
   int png_compression = 1;
+  EncoderConfig encoder;  // codec choices (capture/frame_writer.h)
 };
 
 // A frame the writers have finished with (written, spooled or dropped).
@@ -68,6 +69,7 @@ class WriterPool {
   void Complete(const WriteCompletion& completion);
 
   WriterOptions options_;
+  FrameEncoder encoder_;  // shared by the writer threads (and its own workers)
   FrameSink* sink_;
   UniqueFd completion_fd_;
   std::vector<std::thread> threads_;

@@ -49,6 +49,53 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{ImageFormat::kTiff, CV_8UC1}, Case{ImageFormat::kTiff, CV_16UC1},
                       Case{ImageFormat::kPgm, CV_8UC1}, Case{ImageFormat::kPgm, CV_16UC1}));
 
+// Every configurable encoder path decodes to the same pixels (the codec's own tests cover the
+// readers and sizes; this covers the node's choices reaching the codec).
+TEST(FrameEncoder, EveryChoiceRoundTrips) {
+  struct Choice {
+    ImageFormat format;
+    PngBackend backend;
+    TiffCompression tiff;
+    int threads;
+  };
+  const Choice choices[] = {{ImageFormat::kPng, PngBackend::kCamrig, TiffCompression::kNone, 1},
+                            {ImageFormat::kPng, PngBackend::kCamrig, TiffCompression::kNone, 3},
+                            {ImageFormat::kPng, PngBackend::kCamrig, TiffCompression::kNone, 0},
+                            {ImageFormat::kPng, PngBackend::kOpenCv, TiffCompression::kNone, 1},
+                            {ImageFormat::kTiff, PngBackend::kCamrig, TiffCompression::kNone, 1},
+                            {ImageFormat::kTiff, PngBackend::kCamrig, TiffCompression::kDeflate, 1},
+                            {ImageFormat::kTiff, PngBackend::kCamrig, TiffCompression::kLzw, 1},
+                            {ImageFormat::kPgm, PngBackend::kCamrig, TiffCompression::kNone, 1}};
+  for (const int type : {CV_8UC1, CV_16UC1}) {
+    const cv::Mat image = RandomImage(type, 199, 101, 3);
+    for (const Choice& c : choices) {
+      EncodeOptions options;
+      options.format = c.format;
+      options.encoder.png_encoder = c.backend;
+      options.encoder.tiff_compression = c.tiff;
+      options.encoder.threads = c.threads;
+      const FrameEncoder encoder(options);
+      auto bytes = encoder.Encode(image);
+      ASSERT_TRUE(bytes.ok()) << bytes.error().message();
+      const cv::Mat decoded = cv::imdecode(*bytes, cv::IMREAD_UNCHANGED);
+      ASSERT_EQ(decoded.type(), image.type()) << ImageFormatExtension(c.format);
+      EXPECT_EQ(cv::norm(decoded, image, cv::NORM_INF), 0.0)
+          << ImageFormatExtension(c.format) << " " << TiffCompressionName(c.tiff) << " threads " << c.threads;
+    }
+  }
+}
+
+TEST(FrameEncoder, ThreadsDefaultToTheAvailableCoresAndLzwIsWarnedAbout) {
+  EncodeOptions options;
+  EXPECT_EQ(FrameEncoder(options).png_threads(), AvailableCores());
+  options.format = ImageFormat::kTiff;
+  EXPECT_EQ(FrameEncoder(options).png_threads(), 1);  // no idle PNG workers for a TIFF node
+  EXPECT_TRUE(EncoderWarnings(options).empty());
+  options.encoder.tiff_compression = TiffCompression::kLzw;
+  ASSERT_EQ(EncoderWarnings(options).size(), 1u);
+  EXPECT_NE(EncoderWarnings(options)[0].find("larger"), std::string::npos);
+}
+
 TEST(EncodePgm, HeaderAndBigEndianSamples) {
   cv::Mat image(1, 2, CV_16UC1);
   image.at<std::uint16_t>(0, 0) = 0x1234;

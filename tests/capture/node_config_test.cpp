@@ -104,6 +104,42 @@ TEST(NodeConfig, PngCompressionOutOfRange) {
               "storage.png_compression", "12");
 }
 
+// Encoder keys (capture/frame_writer.h): defaults, choices, and errors naming file:line: key.
+TEST(NodeConfig, EncoderDefaultsAndChoices) {
+  auto defaults = Parse(kValid);
+  ASSERT_TRUE(defaults.ok()) << defaults.error().message();
+  EXPECT_EQ(defaults->storage.encoder.png_encoder, PngBackend::kCamrig);
+  EXPECT_EQ(defaults->storage.encoder.png_filter, PngFilter::kPaeth);
+  EXPECT_EQ(defaults->storage.encoder.png_strategy, PngStrategy::kHuffman);
+  EXPECT_EQ(defaults->storage.encoder.tiff_compression, TiffCompression::kNone);
+  EXPECT_EQ(defaults->storage.encoder.threads, 0);
+  auto chosen = Parse(Replace(kValid, "  format: png\n",
+                              "  format: tiff\n  tiff_compression: deflate\n  png_filter: up\n"
+                              "  png_strategy: lz77\n  encoder_threads: 3\n"));
+  ASSERT_TRUE(chosen.ok()) << chosen.error().message();
+  EXPECT_EQ(chosen->storage.encoder.tiff_compression, TiffCompression::kDeflate);
+  EXPECT_EQ(chosen->storage.encoder.png_filter, PngFilter::kUp);
+  EXPECT_EQ(chosen->storage.encoder.png_strategy, PngStrategy::kLz77);
+  EXPECT_EQ(chosen->storage.encoder.threads, 3);
+  EXPECT_EQ(NodeConfigToJson(*chosen)["storage"]["encoder"]["tiff_compression"], "deflate");
+}
+
+TEST(NodeConfig, BadEncoderValues) {
+  ExpectError(Replace(kValid, "  format: png\n", "  format: png\n  png_encoder: libpng\n"), 17,
+              "storage.png_encoder", "camrig");
+  ExpectError(Replace(kValid, "  format: png\n", "  format: png\n  png_filter: average\n"), 17,
+              "storage.png_filter", "paeth");
+  ExpectError(Replace(kValid, "  format: png\n", "  format: png\n  png_strategy: zopfli\n"), 17,
+              "storage.png_strategy", "huffman");
+  ExpectError(Replace(kValid, "  format: png\n", "  format: tiff\n  tiff_compression: jpeg\n"), 17,
+              "storage.tiff_compression", "deflate");
+  ExpectError(Replace(kValid, "  format: png\n", "  format: png\n  encoder_threads: 65\n"), 17,
+              "storage.encoder_threads", "65");
+  // OpenCV picks its own filters: a camrig-only key with it is a mistake, not silently ignored.
+  ExpectError(Replace(kValid, "  format: png\n", "  format: png\n  png_encoder: opencv\n  png_filter: up\n"),
+              18, "storage.png_filter", "camrig only");
+}
+
 TEST(NodeConfig, BadFormat) {
   ExpectError(Replace(kValid, "format: png", "format: jpeg"), 16, "storage.format", "png");
 }

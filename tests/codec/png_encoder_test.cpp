@@ -66,7 +66,7 @@ class PngEncoderTest : public testing_support::TempDirTest {
     EXPECT_EQ(std::system(pngcheck.c_str()), 0)
         << "pngcheck (Debian package pngcheck, scripts/install-deps.sh) rejected a file:\n"
         << Slurp(dir_ / "pngcheck.log");
-    const std::string pil = "/usr/bin/python3 " CAMRIG_SOURCE_DIR "/tests/codec/check_png_pil.py " +
+    const std::string pil = "/usr/bin/python3 " CAMRIG_SOURCE_DIR "/tests/codec/check_with_pil.py " +
                             dir_.string() + " > " + dir_.string() + "/pil.log 2>&1";
     EXPECT_EQ(std::system(pil.c_str()), 0) << "Pillow (python3-pil, scripts/install-deps.sh) disagrees:\n"
                                            << Slurp(dir_ / "pil.log");
