@@ -1,5 +1,8 @@
 #include "codec/task_pool.h"
 
+#include <pthread.h>
+#include <signal.h>
+
 namespace camrig {
 
 struct TaskPool::Batch {
@@ -8,7 +11,14 @@ struct TaskPool::Batch {
 };
 
 TaskPool::TaskPool(int workers) {
+  // Workers start with every signal blocked (threads inherit the creator's mask): a daemon that
+  // takes SIGTERM through a signalfd must not have it delivered to, and kill the process from, a
+  // worker created before the daemon blocked its signals.
+  sigset_t all, previous;
+  sigfillset(&all);
+  pthread_sigmask(SIG_SETMASK, &all, &previous);
   for (int i = 0; i < workers; ++i) threads_.emplace_back([this] { WorkerLoop(); });
+  pthread_sigmask(SIG_SETMASK, &previous, nullptr);
 }
 
 TaskPool::~TaskPool() {

@@ -1,6 +1,8 @@
 #include "codec/task_pool.h"
 
 #include <gtest/gtest.h>
+#include <pthread.h>
+#include <signal.h>
 
 #include <atomic>
 #include <set>
@@ -48,6 +50,24 @@ TEST(TaskPool, ConcurrentCallersShareThePool) {
   }
   for (std::thread& t : callers) t.join();
   EXPECT_EQ(total.load(), 4 * 50 * 5);
+}
+
+TEST(TaskPool, WorkersBlockEverySignalSoTheDaemonsSignalfdGetsThem) {
+  TaskPool pool(2);
+  std::atomic<int> blocked{0};
+  // Tasks run on the workers (the caller blocks nothing here): count those with SIGTERM blocked.
+  sigset_t mine;
+  pthread_sigmask(SIG_SETMASK, nullptr, &mine);
+  ASSERT_FALSE(sigismember(&mine, SIGTERM));
+  std::atomic<int> started{0};
+  pool.RunBatch(3, [&](std::size_t) {
+    ++started;
+    while (started.load() < 3) std::this_thread::yield();  // one task per thread
+    sigset_t set;
+    pthread_sigmask(SIG_SETMASK, nullptr, &set);
+    if (sigismember(&set, SIGTERM) && sigismember(&set, SIGINT)) ++blocked;
+  });
+  EXPECT_EQ(blocked.load(), 2);  // both workers, not the caller
 }
 
 }  // namespace
