@@ -11,6 +11,7 @@
 //
 // Usage: bench_codecs [--dir DIR] [--rounds N] [--width W --height H] [--depths 8,16] [--only CASE]
 #include <fcntl.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -85,9 +86,16 @@ Status WriteAndSync(const fs::path& path, const unsigned char* data, std::size_t
 
 struct Sample {
   double encode_s = 0;
-  double total_s = 0;  // encode + write + fsync
+  double encode_cpu_s = 0;  // process CPU time of the encode, all threads
+  double total_s = 0;       // encode + write + fsync
   std::size_t bytes = 0;
 };
+
+double ProcessCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -124,11 +132,18 @@ int RunDepth(const fs::path& dir, int width, int height, int depth, int rounds, 
   for (int r = 0; r < rounds; ++r) {
     for (std::size_t i = 0; i < cases.size(); ++i) {
       const Case& c = cases[i];
+      {
+        // A new file per frame, as in the node: the previous round's goes before the clock starts,
+        // and so does other cases' writeback.
+        const std::string ext = c.raw ? "bin" : std::string(ImageFormatExtension(c.options.format));
+        std::error_code ec;
+        fs::remove(dir / (Label(c.label, frame) + "." + ext), ec);
+        ::sync();  // no other case's writeback in this one's fsync
+      }
       const Nanos t0 = MonotonicNow();
+      const double cpu0 = ProcessCpuSeconds();
       std::vector<unsigned char> bytes;
-      if (c.raw) {
-        bytes.assign(frame.data, frame.data + frame_bytes);
-      } else {
+      if (!c.raw) {
         auto encoded = encoders[i]->Encode(frame);
         if (!encoded.ok()) {
           std::fprintf(stderr, "bench_codecs: %s: %s\n", c.label.c_str(), encoded.error().message().c_str());
@@ -137,37 +152,42 @@ int RunDepth(const fs::path& dir, int width, int height, int depth, int rounds, 
         bytes = std::move(*encoded);
       }
       const Nanos t1 = MonotonicNow();
+      const double cpu = ProcessCpuSeconds() - cpu0;
       const std::string ext = c.raw ? "bin" : std::string(ImageFormatExtension(c.options.format));
       const fs::path path = dir / (Label(c.label, frame) + "." + ext);
-      if (Status s = WriteAndSync(path, bytes.data(), bytes.size()); !s.ok()) {
+      const unsigned char* data = c.raw ? frame.data : bytes.data();  // raw: the frame as it is
+      const std::size_t size = c.raw ? frame_bytes : bytes.size();
+      if (Status s = WriteAndSync(path, data, size); !s.ok()) {
         std::fprintf(stderr, "bench_codecs: %s\n", s.error().message().c_str());
         return 1;
       }
       const Nanos t2 = MonotonicNow();
-      samples[c.label].push_back({c.raw ? 0.0 : (t1 - t0) / 1e9, (t2 - t0) / 1e9, bytes.size()});
+      samples[c.label].push_back({c.raw ? 0.0 : (t1 - t0) / 1e9, cpu, (t2 - t0) / 1e9, size});
       if (c.raw) fs::remove(path);
     }
   }
 
   std::printf("\n%d-bit %dx%d speckle frame (%zu bytes), %d rounds, load average %s\n\n", depth, width,
               height, frame_bytes, rounds, LoadAverage().c_str());
-  std::printf("| %-13s | %9s | %9s | %13s | %11s | %8s | %9s |\n", "case", "encode ms", "encode/s",
-              "end-to-end f/s", "MB/s files", "file MB", "vs raw");
+  std::printf("| %-13s | %9s | %10s | %9s | %13s | %11s | %8s | %9s |\n", "case", "encode ms", "CPU ms",
+              "encode/s", "end-to-end f/s", "MB/s files", "file MB", "vs raw");
   std::printf(
-      "|---------------|-----------|-----------|----------------|-------------|----------|-----------|\n");
+      "|---------------|-----------|------------|-----------|----------------|-------------|----------|------"
+      "-----|\n");
   const auto& raw = samples["raw-write"];
   for (const Case& c : cases) {
     const auto& s = samples[c.label];
-    std::vector<double> enc, total, vs_raw;
+    std::vector<double> enc, cpu, total, vs_raw;
     for (std::size_t r = 0; r < s.size(); ++r) {
       enc.push_back(s[r].encode_s);
+      cpu.push_back(s[r].encode_cpu_s);
       total.push_back(s[r].total_s);
       if (!raw.empty()) vs_raw.push_back(raw[r].total_s / s[r].total_s);
     }
     const double mb = static_cast<double>(s.front().bytes) / 1e6;
-    std::printf("| %-13s | %9.1f | %9.2f | %14.2f | %11.1f | %8.3f | %8.0f%% |\n", c.label.c_str(),
-                1e3 * Median(enc), c.raw ? 0.0 : 1.0 / Median(enc), 1.0 / Median(total), mb / Median(total),
-                mb, vs_raw.empty() ? 0.0 : 100.0 * Median(vs_raw));
+    std::printf("| %-13s | %9.1f | %10.1f | %9.2f | %14.2f | %11.1f | %8.3f | %8.0f%% |\n", c.label.c_str(),
+                1e3 * Median(enc), 1e3 * Median(cpu), c.raw ? 0.0 : 1.0 / Median(enc), 1.0 / Median(total),
+                mb / Median(total), mb, vs_raw.empty() ? 0.0 : 100.0 * Median(vs_raw));
   }
   // Same-run ratios, median over rounds.
   auto ratio = [&](const std::string& a, const std::string& b, bool encode) {
@@ -186,8 +206,13 @@ int RunDepth(const fs::path& dir, int width, int height, int depth, int rounds, 
                          1.0));
   }
   if (samples.count("png-camrig-1") && samples.count("png-camrig-2")) {
-    std::printf("png-camrig-2 vs png-camrig-1 (two cores on one frame): %.2fx faster encode\n",
-                ratio("png-camrig-2", "png-camrig-1", true));
+    std::vector<double> cpu_ratio;
+    for (std::size_t r = 0; r < samples["png-camrig-1"].size(); ++r) {
+      cpu_ratio.push_back(samples["png-camrig-2"][r].encode_cpu_s / samples["png-camrig-1"][r].encode_cpu_s);
+    }
+    std::printf(
+        "png-camrig-2 vs png-camrig-1 (two cores on one frame): %.2fx faster encode, %.2fx the CPU time\n",
+        ratio("png-camrig-2", "png-camrig-1", true), Median(cpu_ratio));
   }
   return 0;
 }
