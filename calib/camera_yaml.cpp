@@ -54,7 +54,7 @@ Expected<CameraCalibration> ReadCameraYaml(const std::string& path) {
   CAMRIG_RETURN_IF_ERROR(
       root.CheckKnownKeys({"image_width", "image_height", "camera_name", "camera_matrix", "distortion_model",
                            "distortion_coefficients", "rectification_matrix", "projection_matrix", "rms_px",
-                           "views_used", "corners_used", "stddev"}));
+                           "views_used", "corners_used", "stddev", "provenance"}));
   CameraCalibration calibration;
   CameraIntrinsics& camera = calibration.intrinsics;
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_width", 1, 100000, &camera.width, true));
@@ -90,6 +90,9 @@ Expected<CameraCalibration> ReadCameraYaml(const std::string& path) {
       calibration.stddev[name] = value;
     }
   }
+  if (auto provenance = root.OptionalChild("provenance")) {
+    CAMRIG_ASSIGN_OR_RETURN(calibration.provenance, ReadProvenance(*provenance));
+  }
   return calibration;
 }
 
@@ -119,6 +122,7 @@ Status WriteCameraYaml(const std::string& path, const CameraCalibration& calibra
   out << YAML::EndMap;
   std::string text = out.c_str();
   text += "\n";
+  if (calibration.provenance) text += ProvenanceYaml(*calibration.provenance);
   auto status = WriteFileAtomic(path, text);
   if (!status.ok()) return std::move(status).error().WithContext("writing camera calibration " + path);
   return OkStatus();

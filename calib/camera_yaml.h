@@ -1,12 +1,15 @@
 // camera.yaml: the ROS camera_info layout (image_width, image_height, camera_matrix, distortion_model:
 // plumb_bob, distortion_coefficients, rectification_matrix, projection_matrix) plus camrig's evidence:
-// rms_px, views_used, corners_used and stddev (one standard deviation per parameter).
+// rms_px, views_used, corners_used, stddev (one standard deviation per parameter) and provenance
+// (calib/provenance.h).
 #pragma once
 
 #include <array>
 #include <map>
+#include <optional>
 #include <string>
 
+#include "calib/provenance.h"
 #include "common/status.h"
 #include "geometry/camera_model.h"
 
@@ -18,6 +21,7 @@ struct CameraCalibration {
   int views_used = 0;
   int corners_used = 0;
   std::map<std::string, double> stddev;  // keys fx fy cx cy k1 k2 p1 p2 k3
+  std::optional<Provenance> provenance;  // written when set; read when present
 };
 
 // The parameter names, in the order of camrig's parameter vector: fx fy cx cy k1 k2 p1 p2 k3.

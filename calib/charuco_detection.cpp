@@ -136,7 +136,38 @@ void DetectAndInterpolate(const cv::Mat& grey, const cv::Ptr<cv::aruco::CharucoB
 #endif
 }
 
+MarkerSightings ToSightings(const std::vector<int>& ids,
+                            const std::vector<std::vector<cv::Point2f>>& corners) {
+  MarkerSightings sightings;
+  for (std::size_t i = 0; i < ids.size() && i < corners.size(); ++i) {
+    if (corners[i].size() != 4) continue;
+    sightings.ids.push_back(ids[i]);
+    auto& out = sightings.corners_px.emplace_back();
+    for (std::size_t k = 0; k < 4; ++k) out[k] = Eigen::Vector2d(corners[i][k].x, corners[i][k].y);
+  }
+  return sightings;
+}
+
 }  // namespace
+
+Expected<MarkerSightings> DetectMarkers(const cv::Mat& image, const std::string& dictionary) {
+  CAMRIG_ASSIGN_OR_RETURN(const cv::Mat grey, ToGrey8(image));
+  CAMRIG_ASSIGN_OR_RETURN(const cv::aruco::Dictionary dict, OpenCvDictionary(dictionary));
+  std::vector<std::vector<cv::Point2f>> corners;
+  std::vector<int> ids;
+  try {
+#if CAMRIG_OPENCV_OBJDETECT_ARUCO
+    cv::aruco::ArucoDetector detector(dict);
+    detector.detectMarkers(grey, corners, ids);
+#else
+    cv::aruco::detectMarkers(grey, cv::makePtr<cv::aruco::Dictionary>(dict), corners, ids,
+                             cv::aruco::DetectorParameters::create());
+#endif
+  } catch (const cv::Exception& e) {
+    return Error(Errc::kInternal, std::string("OpenCV marker detection failed: ") + e.what());
+  }
+  return ToSightings(ids, corners);
+}
 
 Eigen::Vector2d OpenCvCharucoCornerOffsetPx() {
   // Measured by detection_accuracy_test (raw OpenCV corners against the renderer's truth): OpenCV 4.6's
@@ -150,7 +181,7 @@ Eigen::Vector2d OpenCvCharucoCornerOffsetPx() {
 }
 
 Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoard& board,
-                                         const DetectionOptions& options) {
+                                         const DetectionOptions& options, MarkerSightings* sightings) {
   CAMRIG_ASSIGN_OR_RETURN(const cv::Mat grey, ToGrey8(image));
   CAMRIG_ASSIGN_OR_RETURN(const cv::Ptr<cv::aruco::CharucoBoard> cv_board, MakeOpenCvBoard(board));
   std::vector<std::vector<cv::Point2f>> marker_corners;
@@ -185,6 +216,7 @@ Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoar
   for (auto& marker : marker_corners) {
     for (auto& p : marker) to_full(&p);
   }
+  if (sightings != nullptr) *sightings = ToSightings(marker_ids, marker_corners);
 
   // Only markers that belong to this board count (another board of the same dictionary may be in view).
   CharucoDetection detection;

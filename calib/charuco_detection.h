@@ -7,7 +7,9 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <opencv2/core.hpp>
+#include <string>
 #include <vector>
 
 #include "board/charuco_board.h"
@@ -32,9 +34,21 @@ struct DetectionOptions {
 // version (subtracted by DetectCharuco). Measured on rendered boards by detection_accuracy_test.
 Eigen::Vector2d OpenCvCharucoCornerOffsetPx();
 
+// Every marker of a dictionary seen in an image, whether or not its id belongs to the board: the evidence
+// calib/board_check.h needs when board.yaml does not describe the printed board.
+struct MarkerSightings {
+  std::vector<int> ids;
+  std::vector<std::array<Eigen::Vector2d, 4>> corners_px;  // the printed marker's TL, TR, BR, BL
+};
+
 // Detects the board in an 8-bit or 16-bit grey (or BGR) image. Errors: empty image, no markers of the
 // board's dictionary (wrong dictionary or board not in the image), no ChArUco corner interpolated.
+// `sightings` (optional) receives every marker of the dictionary found, also when the result is an error.
 Expected<CharucoDetection> DetectCharuco(const cv::Mat& grey, const CharucoBoard& board,
-                                         const DetectionOptions& options = {});
+                                         const DetectionOptions& options = {},
+                                         MarkerSightings* sightings = nullptr);
+
+// The markers of `dictionary` alone (no board), at full resolution: for naming the dictionary of a print.
+Expected<MarkerSightings> DetectMarkers(const cv::Mat& image, const std::string& dictionary);
 
 }  // namespace camrig::calib

@@ -1,15 +1,18 @@
 // `camrig-calib board` and `camrig-calib intrinsics`.
 #include <cstdio>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
 #include "board/charuco_board.h"
+#include "calib/board_check.h"
 #include "calib/board_print.h"
 #include "calib/camera_yaml.h"
 #include "calib/cli.h"
 #include "calib/intrinsics.h"
 #include "calib/report.h"
+#include "calib/solver_log.h"
 
 namespace camrig::calib {
 namespace {
@@ -35,6 +38,7 @@ struct BoardArgs {
   CharucoBoardSpec spec;
   double margin_mm = 10;
   std::string out_dir;
+  std::string paper = "A4";
 };
 
 struct IntrinsicsArgs {
@@ -42,18 +46,53 @@ struct IntrinsicsArgs {
   std::vector<std::string> inputs;
   int threads = 0;
   int min_corners = 8;
+  bool verbose = false;
+  bool drop_bad_views = false;
 };
 
 int RunBoard(const BoardArgs& args) {
-  auto files = WriteBoardFiles(args.out_dir, args.spec, args.margin_mm);
+  auto paper = PaperByName(args.paper);
+  if (!paper.ok()) return Fail(paper.error());
+  auto files = WriteBoardFiles(args.out_dir, args.spec, args.margin_mm, *paper);
   if (!files.ok()) return Fail(files.error());
   for (const auto& warning : files->warnings)
     std::fprintf(stderr, "camrig-calib: warning: %s\n", warning.c_str());
-  std::printf("wrote %s\nwrote %s\nwrote %s\n", files->yaml.c_str(), files->svg.c_str(), files->png.c_str());
+  std::printf("wrote %s\nwrote %s\nwrote %s\nwrote %s\n", files->yaml.c_str(), files->pdf.c_str(),
+              files->svg.c_str(), files->png.c_str());
   return 0;
 }
 
+void Warn(const std::string& text) {
+  std::fprintf(stderr, "camrig-calib: warning: %s\n", text.c_str());
+}
+
+// The board-layout and dictionary checks, before any solve: an error naming what to fix in board.yaml.
+Status CheckBoardFile(const std::string& board_path, const CharucoBoard& board,
+                      const std::vector<ViewObservation>& views) {
+  std::vector<MarkerSightings> sightings;
+  bool any_marker = false;
+  for (const auto& view : views) {
+    sightings.push_back(view.markers);
+    any_marker = any_marker || !view.markers.ids.empty();
+  }
+  const BoardCheck check = CheckBoardLayout(board, sightings);
+  if (check.mismatch) return Error(Errc::kInvalidArgument, board_path + ": " + check.message);
+  if (any_marker) return OkStatus();
+  for (const auto& view : views) {
+    if (view.width <= 0) continue;  // unreadable
+    const cv::Mat image = cv::imread(view.source, cv::IMREAD_GRAYSCALE);
+    if (image.empty()) continue;
+    const std::string hint = SuggestDictionary(image, board);
+    if (hint.empty()) break;
+    return Error(Errc::kInvalidArgument, board_path + ": no " + board.spec().dictionary +
+                                             " marker in any image, but in " + view.source + " " + hint +
+                                             ": set `dictionary` in board.yaml to the print's");
+  }
+  return OkStatus();
+}
+
 int RunIntrinsics(const IntrinsicsArgs& args) {
+  SetSolverLogging(args.verbose);
   auto spec = ReadBoardYaml(args.board_path);
   if (!spec.ok()) return Fail(Error(spec.error()).WithContext("--board"));
   auto board = CharucoBoard::Create(*spec);
@@ -63,23 +102,32 @@ int RunIntrinsics(const IntrinsicsArgs& args) {
   IntrinsicsOptions options;
   options.threads = args.threads;
   options.min_corners_per_view = args.min_corners;
+  options.drop_bad_views = args.drop_bad_views;
   const auto views = DetectViews(*paths, *board, options);
-  auto result = CalibrateIntrinsics(views, *board, options);
-  if (!result.ok()) {
-    for (const auto& view : views) {
-      if (!view.error.empty()) {
-        std::fprintf(stderr, "camrig-calib: skipped %s: %s\n", view.source.c_str(), view.error.c_str());
-      }
-    }
-    return Fail(result.error());
-  }
-  for (const auto& view : result->views) {
+  if (auto status = CheckBoardFile(args.board_path, *board, views); !status.ok()) return Fail(status.error());
+  const ScreenedViews screened = ScreenViews(views, *board, options);
+  for (const auto& view : screened.views) {
     if (!view.used) {
       std::fprintf(stderr, "camrig-calib: skipped %s: %s\n", view.source.c_str(), view.skip_reason.c_str());
     }
   }
+  auto result = CalibrateIntrinsics(views, *board, options);
+  if (!result.ok()) {
+    for (const auto& warning : screened.warnings) Warn(warning);
+    return Fail(result.error());
+  }
+  for (int v : result->dropped_views) {
+    const auto& view = result->views[static_cast<std::size_t>(v)];
+    std::fprintf(stderr, "camrig-calib: skipped %s: %s\n", view.source.c_str(), view.skip_reason.c_str());
+  }
   const auto warnings = CalibrationWarnings(*result, ComputeCoverage(*result));
-  for (const auto& warning : warnings) std::fprintf(stderr, "camrig-calib: warning: %s\n", warning.c_str());
+  for (const auto& warning : warnings) Warn(warning);
+  Provenance provenance = NewProvenance("intrinsics", *spec);
+  for (const auto& view : views) provenance.inputs.push_back({view.source, view.sha256});
+  provenance.options = {{"board", args.board_path},
+                        {"min_corners", std::to_string(args.min_corners)},
+                        {"drop_bad_views", args.drop_bad_views ? "true" : "false"}};
+  result->calibration.provenance = provenance;
   auto written = WriteCameraYaml(args.out_path, result->calibration);
   if (!written.ok()) return Fail(written.error());
   if (!args.report_dir.empty()) {
@@ -100,8 +148,8 @@ int RunIntrinsics(const IntrinsicsArgs& args) {
 
 void AddBoardCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<BoardArgs>();
-  CLI::App* cmd =
-      app.add_subcommand("board", "Write a ChArUco board: board.yaml, a true-size SVG, a PNG preview");
+  CLI::App* cmd = app.add_subcommand(
+      "board", "Write a ChArUco board: board.yaml, a true-size PDF and SVG, a PNG preview");
   cmd->add_option("--squares-x", args->spec.squares_x, "squares along the board's width")->required();
   cmd->add_option("--squares-y", args->spec.squares_y,
                   "squares along the board's height (rows; odd is safest)")
@@ -112,6 +160,8 @@ void AddBoardCommand(CLI::App& app, int& exit_code) {
   cmd->add_flag("--legacy-pattern", args->spec.legacy_pattern,
                 "pre-4.6 OpenCV layout for an even number of rows (top-left square white)");
   cmd->add_option("--margin-mm", args->margin_mm, "white margin around the board, mm")->capture_default_str();
+  cmd->add_option("--paper", args->paper, "paper of the PDF: A4, A3 or letter (warned when too small)")
+      ->capture_default_str();
   cmd->add_option("--out", args->out_dir, "output directory")->required();
   cmd->callback([args, &exit_code] { exit_code = RunBoard(*args); });
 }
@@ -125,6 +175,9 @@ void AddIntrinsicsCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--threads", args->threads, "detection threads (0: all cores)")->capture_default_str();
   cmd->add_option("--min-corners", args->min_corners, "views with fewer corners are skipped")
       ->capture_default_str();
+  cmd->add_flag("--drop-bad-views", args->drop_bad_views,
+                "remove the views the per-view residual test flags, and re-solve");
+  cmd->add_flag("--verbose", args->verbose, "show the solver's own log");
   cmd->add_option("images", args->inputs, "images or directories of images")->required();
   cmd->callback([args, &exit_code] { exit_code = RunIntrinsics(*args); });
 }

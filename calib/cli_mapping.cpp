@@ -11,9 +11,11 @@
 #include "calib/camera_yaml.h"
 #include "calib/cli.h"
 #include "calib/field_io.h"
+#include "calib/file_hash.h"
 #include "calib/merge.h"
 #include "calib/pose.h"
 #include "calib/pose_yaml.h"
+#include "calib/solver_log.h"
 #include "calib/transform.h"
 
 namespace camrig::calib {
@@ -74,10 +76,12 @@ std::string Lines(const std::vector<int>& lines) {
 struct PoseArgs {
   std::string board, camera, out, image;
   WindowFlags window;
+  bool verbose = false;
 };
 
 int RunPose(const PoseArgs& args) {
   constexpr const char* kCmd = "pose";
+  SetSolverLogging(args.verbose);
   auto window = args.window.Get();
   if (!window.ok()) return Fail(kCmd, window.error());
   auto spec = ReadBoardYaml(args.board);
@@ -97,6 +101,17 @@ int RunPose(const PoseArgs& args) {
   options.window = *window;
   auto pose = EstimateWindowPoseFromImage(grey, *board, calibration->intrinsics, options);
   if (!pose.ok()) return Fail(kCmd, std::move(pose).error().WithContext(args.image));
+  Provenance provenance = NewProvenance("pose", *spec);
+  auto bytes = ReadFileBytes(args.image);
+  provenance.inputs.push_back({args.image, bytes.ok() ? Sha256Hex(*bytes) : std::string()});
+  auto camera_bytes = ReadFileBytes(args.camera);
+  provenance.inputs.push_back({args.camera, camera_bytes.ok() ? Sha256Hex(*camera_bytes) : std::string()});
+  provenance.options = {{"board", args.board}, {"camera", args.camera}};
+  if (*window) {
+    provenance.options.emplace_back("window_thickness_mm", std::to_string((*window)->thickness_mm));
+    provenance.options.emplace_back("window_index", std::to_string((*window)->refractive_index));
+  }
+  pose->provenance = provenance;
   if (auto status = WritePoseYaml(args.out, *pose); !status.ok()) return Fail(kCmd, status.error());
   const Eigen::Vector3d centre = pose->cam_from_world.SourceOrigin();
   std::printf("pose: %d corners used (%d rejected), RMS %.4f px\n", pose->corners_used,
@@ -120,7 +135,7 @@ int RunPose(const PoseArgs& args) {
 struct TransformArgs {
   std::string camera, pose, in, out;
   std::string method = "ray";
-  std::string format = "csv";
+  std::string format = "auto";
   WindowFlags window;
   GeoPivOptions geopiv;
 };
@@ -171,10 +186,27 @@ int RunTransform(const TransformArgs& args) {
   } else {
     mapper = PixelToPlaneMapper::Ray(camera, pose->cam_from_world, window);
   }
-  auto field = ReadPixelField(args.in, *format, args.geopiv);
-  if (!field.ok()) return Fail(kCmd, field.error());
+  FieldFormat input_format = FieldFormat::kCsv;
+  if (*format) {
+    input_format = **format;
+  } else {
+    auto detected = DetectFieldFormat(args.in);
+    if (!detected.ok()) return Fail(kCmd, detected.error());
+    input_format = *detected;
+  }
+  auto field = ReadPixelField(args.in, input_format, args.geopiv);
+  if (!field.ok()) {
+    return Fail(kCmd, *format ? field.error()
+                              : Error(field.error())
+                                    .WithContext(std::string("read as ") + FieldFormatName(input_format) +
+                                                 " (detected; give --format to override)"));
+  }
   const TransformResult result = TransformField(*field, *mapper);
-  if (auto status = WriteWorldCsv(args.out, *field, result.mapped); !status.ok())
+  const bool mat_out = args.out.size() > 4 && (args.out.substr(args.out.size() - 4) == ".mat" ||
+                                               args.out.substr(args.out.size() - 4) == ".MAT");
+  if (auto status = mat_out ? WriteWorldMat(args.out, *field, result.mapped)
+                            : WriteWorldCsv(args.out, *field, result.mapped);
+      !status.ok())
     return Fail(kCmd, status.error());
   std::printf("transform (%s%s): mapped %d of %zu points to %s\n", args.method.c_str(),
               window && *method == MappingMethod::kRay ? ", through the window" : "", result.mapped_count,
@@ -184,8 +216,17 @@ int RunTransform(const TransformArgs& args) {
     std::fprintf(stderr,
                  "camrig-calib transform: %zu points do not map onto the "
                  "window plane (%s %s), left out\n",
-                 result.off_plane_lines.size(), *format == FieldFormat::kGeoPiv ? "patches" : "lines",
+                 result.off_plane_lines.size(), input_format == FieldFormat::kGeoPiv ? "patches" : "lines",
                  Lines(result.off_plane_lines).c_str());
+  }
+  if (!result.outside_image_lines.empty()) {
+    std::fprintf(
+        stderr,
+        "camrig-calib transform: warning: %zu points lie outside the calibrated %dx%d image (%s %s): "
+        "mapped by an extrapolated lens model, flagged in the outside_image column\n",
+        result.outside_image_lines.size(), camera.width, camera.height,
+        input_format == FieldFormat::kGeoPiv ? "patches" : "lines",
+        Lines(result.outside_image_lines).c_str());
   }
   if (result.mapped_count == 0 && !field->points.empty()) return kExitFailure;
   return kExitOk;
@@ -236,6 +277,7 @@ void AddPoseCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--out", args->out, "pose.yaml to write")->required();
   sub->add_option("IMAGE", args->image, "The pose photo")->required();
   args->window.Add(sub, "the board was photographed through (board on its inner face)");
+  sub->add_flag("--verbose", args->verbose, "show the solver's own log");
   sub->callback([args, &exit_code] { exit_code = RunPose(*args); });
 }
 
@@ -249,9 +291,11 @@ void AddTransformCommand(CLI::App& app, int& exit_code) {
                   "Input: CSV with u_px,v_px[,du_px,dv_px], DICe solution or "
                   "GeoPIV-RG .mat")
       ->required();
-  sub->add_option("--out", args->out, "World CSV to write (adds x_mm,y_mm[,dx_mm,dy_mm])")->required();
+  sub->add_option("--out", args->out,
+                  "World CSV to write (adds x_mm,y_mm[,dx_mm,dy_mm]); a .mat name writes MATLAB columns")
+      ->required();
   sub->add_option("--method", args->method, "ray (default: exact ray/plane) or similarity (the paper's)");
-  sub->add_option("--format", args->format, "csv (default), dice or geopiv");
+  sub->add_option("--format", args->format, "auto (default: from the content), csv, dice or geopiv");
   sub->add_option("--geopiv-var", args->geopiv.variable, "GeoPIV-RG variable (default: data, uvdata)");
   sub->add_option("--geopiv-ref", args->geopiv.reference_image,
                   "GeoPIV-RG reference image, 1-based (default 1)");

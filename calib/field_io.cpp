@@ -1,8 +1,10 @@
 #include "calib/field_io.h"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -49,8 +51,14 @@ struct TextTable {
   };
   std::vector<Row> rows;
 
+  // Column names match in any case (U_PX, Coordinate_X).
   std::optional<std::size_t> Find(const std::string& name) const {
-    const auto it = std::find(columns.begin(), columns.end(), name);
+    const auto same = [&](const std::string& column) {
+      return column.size() == name.size() &&
+             std::equal(column.begin(), column.end(), name.begin(),
+                        [](unsigned char a, unsigned char b) { return std::tolower(a) == std::tolower(b); });
+    };
+    const auto it = std::find_if(columns.begin(), columns.end(), same);
     if (it == columns.end()) return std::nullopt;
     return static_cast<std::size_t>(it - columns.begin());
   }
@@ -107,9 +115,14 @@ Expected<TextTable> ParseTable(const std::string& path, const std::vector<std::s
     if (!fields.ok()) return LineError(path, line_no, fields.error().message());
     if (fields->size() == table.columns.size() + 1 && Trim(fields->back()).empty()) fields->pop_back();
     if (fields->size() != table.columns.size()) {
+      const bool semicolons = table.columns.size() == 1 && table.columns[0].find(';') != std::string::npos;
       return LineError(path, line_no,
                        "expected " + std::to_string(table.columns.size()) + " fields, got " +
-                           std::to_string(fields->size()));
+                           std::to_string(fields->size()) +
+                           (semicolons ? " (the header holds ';': the file looks semicolon-separated, as a "
+                                         "spreadsheet in a comma-decimal locale writes it; save it "
+                                         "comma-separated with '.' decimals)"
+                                       : ""));
     }
     table.rows.push_back({line_no, std::move(*fields)});
   }
@@ -187,11 +200,46 @@ std::string CsvQuote(const std::string& value) {
   return out;
 }
 
-Expected<FieldFormat> ParseFieldFormat(const std::string& name) {
-  if (name == "csv") return FieldFormat::kCsv;
-  if (name == "dice") return FieldFormat::kDice;
-  if (name == "geopiv") return FieldFormat::kGeoPiv;
-  return Error(Errc::kInvalidArgument, "unknown input format '" + name + "' (expected csv, dice or geopiv)");
+Expected<std::optional<FieldFormat>> ParseFieldFormat(const std::string& name) {
+  std::string lower = name;
+  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (lower.empty() || lower == "auto") return std::optional<FieldFormat>();
+  if (lower == "csv") return std::optional<FieldFormat>(FieldFormat::kCsv);
+  if (lower == "dice") return std::optional<FieldFormat>(FieldFormat::kDice);
+  if (lower == "geopiv" || lower == "geopiv-rg" || lower == "mat") {
+    return std::optional<FieldFormat>(FieldFormat::kGeoPiv);
+  }
+  return Error(Errc::kInvalidArgument,
+               "unknown input format '" + name + "' (expected auto, csv, dice or geopiv)");
+}
+
+const char* FieldFormatName(FieldFormat format) {
+  switch (format) {
+    case FieldFormat::kCsv:
+      return "csv";
+    case FieldFormat::kDice:
+      return "dice";
+    case FieldFormat::kGeoPiv:
+      return "geopiv";
+  }
+  return "csv";
+}
+
+Expected<FieldFormat> DetectFieldFormat(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error(Errc::kNotFound, path + ": cannot open");
+  std::string head(4096, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<std::size_t>(in.gcount()));
+  // MAT-files v5/v7 start with a 116-byte text header "MATLAB 5.0 MAT-file"; v7.3 files are HDF5.
+  if (head.rfind("MATLAB", 0) == 0 || head.rfind("\x89HDF", 0) == 0) return FieldFormat::kGeoPiv;
+  std::string upper = head;
+  std::transform(upper.begin(), upper.end(), upper.begin(), [](unsigned char c) { return std::toupper(c); });
+  if (upper.rfind("***", 0) == 0 || upper.find("COORDINATE_X") != std::string::npos ||
+      upper.find("SUBSET_ID") != std::string::npos) {
+    return FieldFormat::kDice;
+  }
+  return FieldFormat::kCsv;
 }
 
 Expected<PixelField> ReadPixelCsv(const std::string& path) {
@@ -208,8 +256,14 @@ Expected<PixelField> ReadPixelCsv(const std::string& path) {
   if (!missing.empty()) {
     std::string names;
     for (const auto& name : missing) names += (names.empty() ? "" : ", ") + name;
-    return Error(Errc::kParse, path + ":1: missing column(s) " + names + " (header has " +
-                                   std::to_string(table.columns.size()) + " columns)");
+    const bool semicolons = !table.columns.empty() && table.columns[0].find(';') != std::string::npos;
+    return Error(Errc::kParse,
+                 path + ":1: missing column(s) " + names + " (header has " +
+                     std::to_string(table.columns.size()) + " columns)" +
+                     (semicolons ? "; the header holds ';': the file looks semicolon-separated (a "
+                                   "spreadsheet in a comma-decimal locale?); save it "
+                                   "comma-separated with '.' decimals"
+                                 : ""));
   }
   for (const char* produced : {"x_mm", "y_mm", "dx_mm", "dy_mm"}) {
     if (table.Find(produced)) {
@@ -491,6 +545,9 @@ Status WriteWorldCsv(const std::string& path, const PixelField& field,
   }
   header.insert(header.end(), {"x_mm", "y_mm"});
   if (field.has_displacement) header.insert(header.end(), {"dx_mm", "dy_mm"});
+  const bool flags = std::any_of(mapped.begin(), mapped.end(),
+                                 [](const std::optional<WorldPoint>& p) { return p && p->outside_image; });
+  if (flags) header.push_back("outside_image");
   auto append_row = [&out](const std::vector<std::string>& values) {
     for (std::size_t i = 0; i < values.size(); ++i) {
       if (i > 0) out.push_back(',');
@@ -522,12 +579,120 @@ Status WriteWorldCsv(const std::string& path, const PixelField& field,
       row.push_back(FormatNumber(mapped[i]->displacement_mm->x()));
       row.push_back(FormatNumber(mapped[i]->displacement_mm->y()));
     }
+    if (flags) {
+      row.push_back(mapped[i]->outside_image ? "1" : "0");
+    }
     append_row(row);
   }
   return WriteFileAtomic(path, out);
 }
 
+#ifdef CAMRIG_WITH_MATIO
+namespace {
+
+Status WriteMatColumn(mat_t* mat, const std::string& path, const char* name, std::vector<double> values) {
+  std::size_t dims[2] = {values.size(), 1};
+  MatVar var(Mat_VarCreate(name, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, values.data(), MAT_F_DONT_COPY_DATA));
+  if (!var) return Error(Errc::kInternal, path + ": cannot create variable '" + std::string(name) + "'");
+  if (Mat_VarWrite(mat, var.get(), MAT_COMPRESSION_ZLIB) != 0) {
+    return Error(Errc::kIo, path + ": writing variable '" + std::string(name) + "' failed");
+  }
+  return OkStatus();
+}
+
+Expected<std::vector<double>> ReadMatColumn(mat_t* mat, const std::string& path, const char* name) {
+  MatVar var(Mat_VarRead(mat, name));
+  if (!var) return Error(Errc::kParse, path + ": no variable '" + std::string(name) + "'");
+  if (var->class_type != MAT_C_DOUBLE || var->rank != 2 || var->isComplex != 0 || var->dims[1] != 1) {
+    return Error(Errc::kParse, path + ": variable '" + std::string(name) + "' is not a real double column");
+  }
+  const auto* data = static_cast<const double*>(var->data);
+  return std::vector<double>(data, data + var->dims[0]);
+}
+
+Expected<std::vector<WorldSample>> ReadWorldMat(const std::string& path) {
+  MatFile mat(Mat_Open(path.c_str(), MAT_ACC_RDONLY));
+  if (!mat) return Error(Errc::kParse, path + ": not a readable .mat file");
+  std::vector<double> columns[5];
+  const char* names[5] = {"x_mm", "y_mm", "dx_mm", "dy_mm", "source_line"};
+  for (int i = 0; i < 5; ++i) {
+    CAMRIG_ASSIGN_OR_RETURN(columns[i], ReadMatColumn(mat.get(), path, names[i]));
+    if (columns[i].size() != columns[0].size()) {
+      return Error(Errc::kParse, path + ": variable '" + std::string(names[i]) + "' has another length");
+    }
+  }
+  std::vector<WorldSample> samples(columns[0].size());
+  for (std::size_t k = 0; k < samples.size(); ++k) {
+    samples[k].source_line = static_cast<int>(columns[4][k]);
+    samples[k].position_mm = {columns[0][k], columns[1][k]};
+    samples[k].displacement_mm = {columns[2][k], columns[3][k]};
+  }
+  return samples;
+}
+
+}  // namespace
+#endif
+
+Status WriteWorldMat(const std::string& path, const PixelField& field,
+                     const std::vector<std::optional<WorldPoint>>& mapped) {
+#ifndef CAMRIG_WITH_MATIO
+  (void)field;
+  (void)mapped;
+  return Error(Errc::kUnavailable, path + ": .mat output needs camrig built with matio (libmatio-dev)");
+#else
+  if (mapped.size() != field.points.size()) {
+    return Error(Errc::kInternal, "WriteWorldMat: " + std::to_string(mapped.size()) + " mapped points for " +
+                                      std::to_string(field.points.size()) + " inputs");
+  }
+  std::vector<std::pair<const char*, std::vector<double>>> columns = {{"u_px", {}}, {"v_px", {}}};
+  if (field.has_displacement) columns.insert(columns.end(), {{"du_px", {}}, {"dv_px", {}}});
+  columns.insert(columns.end(), {{"x_mm", {}}, {"y_mm", {}}});
+  if (field.has_displacement) columns.insert(columns.end(), {{"dx_mm", {}}, {"dy_mm", {}}});
+  columns.insert(columns.end(), {{"outside_image", {}}, {"source_line", {}}});
+  for (std::size_t i = 0; i < mapped.size(); ++i) {
+    if (!mapped[i]) continue;
+    const PixelPoint& point = field.points[i];
+    std::size_t c = 0;
+    columns[c++].second.push_back(point.pixel.x());
+    columns[c++].second.push_back(point.pixel.y());
+    if (field.has_displacement) {
+      columns[c++].second.push_back(point.displacement_px->x());
+      columns[c++].second.push_back(point.displacement_px->y());
+    }
+    columns[c++].second.push_back(mapped[i]->position_mm.x());
+    columns[c++].second.push_back(mapped[i]->position_mm.y());
+    if (field.has_displacement) {
+      columns[c++].second.push_back(mapped[i]->displacement_mm->x());
+      columns[c++].second.push_back(mapped[i]->displacement_mm->y());
+    }
+    columns[c++].second.push_back(mapped[i]->outside_image ? 1.0 : 0.0);
+    columns[c++].second.push_back(point.source_line);
+  }
+  const std::string temporary = path + ".tmp";
+  {
+    MatFile mat(Mat_CreateVer(temporary.c_str(), nullptr, MAT_FT_MAT5));
+    if (!mat) return Error(Errc::kIo, temporary + ": cannot create .mat file");
+    for (auto& [name, values] : columns) {
+      if (auto status = WriteMatColumn(mat.get(), path, name, std::move(values)); !status.ok()) {
+        std::remove(temporary.c_str());
+        return status;
+      }
+    }
+  }
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    std::remove(temporary.c_str());
+    return Error(Errc::kIo, path + ": cannot rename " + temporary + " into place");
+  }
+  return OkStatus();
+#endif
+}
+
 Expected<std::vector<WorldSample>> ReadWorldCsv(const std::string& path) {
+#ifdef CAMRIG_WITH_MATIO
+  if (auto format = DetectFieldFormat(path); format.ok() && *format == FieldFormat::kGeoPiv) {
+    return ReadWorldMat(path);
+  }
+#endif
   CAMRIG_ASSIGN_OR_RETURN(const auto lines, ReadLines(path));
   CAMRIG_ASSIGN_OR_RETURN(const TextTable table, ParseTable(path, lines, 0, /*allow_whitespace=*/false));
   std::vector<std::string> missing;

@@ -43,7 +43,12 @@ struct PixelField {
 };
 
 enum class FieldFormat { kCsv, kDice, kGeoPiv };
-Expected<FieldFormat> ParseFieldFormat(const std::string& name);  // csv | dice | geopiv
+// csv | dice | geopiv, any case; "auto" (or empty) is nullopt: detect from the content.
+Expected<std::optional<FieldFormat>> ParseFieldFormat(const std::string& name);
+// From the content: a MAT-file header -> geopiv; DICe's "***" comment block or a header naming
+// COORDINATE_X / SUBSET_ID -> dice; anything else -> csv. Errors: the file cannot be read.
+Expected<FieldFormat> DetectFieldFormat(const std::string& path);
+const char* FieldFormatName(FieldFormat format);
 
 Expected<PixelField> ReadPixelCsv(const std::string& path);
 Expected<PixelField> ReadDiceSolution(const std::string& path);
@@ -68,14 +73,23 @@ Expected<PixelField> ReadPixelField(const std::string& path, FieldFormat format,
 struct WorldPoint {
   Eigen::Vector2d position_mm = Eigen::Vector2d::Zero();
   std::optional<Eigen::Vector2d> displacement_mm;
+  bool outside_image = false;  // the pixel (or its displaced position) lies outside the calibrated image
 };
 
 // Writes the input's columns, then u_px,v_px[,du_px,dv_px] (unless the input already had them), then
-// x_mm,y_mm[,dx_mm,dy_mm]. `mapped[i]` belongs to field.points[i]; rows without a mapping are left out.
+// x_mm,y_mm[,dx_mm,dy_mm], then outside_image (0/1) when any point is flagged. `mapped[i]` belongs to
+// field.points[i]; rows without a mapping are left out.
 Status WriteWorldCsv(const std::string& path, const PixelField& field,
                      const std::vector<std::optional<WorldPoint>>& mapped);
 
-// A world-frame field as `transform` wrote it: x_mm,y_mm,dx_mm,dy_mm by name (other columns ignored).
+// The same as a MATLAB .mat file (needs matio): one N x 1 double column per output column (u_px, v_px,
+// [du_px, dv_px,] x_mm, y_mm, [dx_mm, dy_mm,] outside_image, source_line), written to a temporary file and
+// renamed into place.
+Status WriteWorldMat(const std::string& path, const PixelField& field,
+                     const std::vector<std::optional<WorldPoint>>& mapped);
+
+// A world-frame field as `transform` wrote it: x_mm,y_mm,dx_mm,dy_mm by name (other columns ignored); a .mat
+// file (by its content) is read as WriteWorldMat wrote it.
 struct WorldSample {
   int source_line = 0;
   Eigen::Vector2d position_mm = Eigen::Vector2d::Zero();

@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "calib/board_check.h"
 #include "calib/charuco_detection.h"
 #include "calib/reprojection_cost.h"
 
@@ -100,6 +101,7 @@ Expected<PoseSolve> SolvePose(const CameraIntrinsics& camera, const std::vector<
   solver_options.function_tolerance = 1e-15;
   solver_options.gradient_tolerance = 1e-15;
   solver_options.parameter_tolerance = 1e-15;
+  solver_options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, &problem, &summary);
   if (!summary.IsSolutionUsable())
@@ -252,8 +254,20 @@ Expected<WindowPose> EstimateWindowPoseFromImage(const cv::Mat& grey, const Char
                      " but the camera was calibrated at " + std::to_string(camera.width) + "x" +
                      std::to_string(camera.height));
   }
-  CAMRIG_ASSIGN_OR_RETURN(const CharucoDetection detection, DetectCharuco(grey, board));
-  return EstimateWindowPose(board, camera, detection.ids, detection.corners_px, options);
+  MarkerSightings sightings;
+  auto detection = DetectCharuco(grey, board, {}, &sightings);
+  // A board.yaml that does not describe the print is named before any solve (calib/board_check.h).
+  const BoardCheck check = CheckBoardLayout(board, {sightings});
+  if (check.mismatch) return Error(Errc::kInvalidArgument, "pose: " + check.message);
+  if (!detection.ok() && sightings.ids.empty()) {
+    const std::string hint = SuggestDictionary(grey, board);
+    if (!hint.empty()) {
+      return Error(Errc::kInvalidArgument, "pose: no " + board.spec().dictionary + " marker found, but " +
+                                               hint + ": set `dictionary` in board.yaml to the print's");
+    }
+  }
+  if (!detection.ok()) return std::move(detection).error();
+  return EstimateWindowPose(board, camera, detection->ids, detection->corners_px, options);
 }
 
 }  // namespace camrig::calib

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "board/charuco_board.h"
+#include "calib/provenance.h"
 #include "calib/refraction.h"
 #include "calib/similarity.h"
 #include "common/status.h"
@@ -49,6 +50,7 @@ struct WindowPose {
   // similarity`.
   std::optional<SimilarityMap> similarity;
   int image_width = 0, image_height = 0;
+  std::optional<Provenance> provenance;  // pose.yaml's provenance block (written when set)
 };
 
 // From detected corners (ids index board.CornersWorld(); pixel-centre convention).

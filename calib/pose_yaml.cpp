@@ -70,15 +70,16 @@ Status WritePoseYaml(const std::string& path, const WindowPose& pose) {
         << "\n  rotation_rad: " << Num(s.rotation_rad) << "\n  translation_mm: " << List(s.translation_mm)
         << "\n  fit_rms_mm: " << Num(s.fit_rms_mm) << "\n  points_used: " << s.points_used << "\n";
   }
+  if (pose.provenance) out << ProvenanceYaml(*pose.provenance);
   return WriteFileAtomic(path, out.str());
 }
 
 Expected<WindowPose> ReadPoseYaml(const std::string& path) {
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlFile(path));
   if (!root.IsMap()) return root.ErrorAt("", "expected a mapping (a pose.yaml written by camrig-calib pose)");
-  CAMRIG_RETURN_IF_ERROR(
-      root.CheckKnownKeys({"image_width", "image_height", "rvec", "tvec_mm", "rotation", "camera_position_mm",
-                           "rms_px", "corners_used", "corners_rejected", "stddev", "window", "similarity"}));
+  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys(
+      {"image_width", "image_height", "rvec", "tvec_mm", "rotation", "camera_position_mm", "rms_px",
+       "corners_used", "corners_rejected", "stddev", "window", "similarity", "provenance"}));
   WindowPose pose;
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_width", 0, 1 << 20, &pose.image_width, false));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_height", 0, 1 << 20, &pose.image_height, false));
@@ -136,6 +137,9 @@ Expected<WindowPose> ReadPoseYaml(const std::string& path) {
     CAMRIG_RETURN_IF_ERROR(similarity->GetOptional("fit_rms_mm", &s.fit_rms_mm));
     CAMRIG_RETURN_IF_ERROR(similarity->GetOptional("points_used", &s.points_used));
     pose.similarity = s;
+  }
+  if (const auto provenance = root.OptionalChild("provenance")) {
+    CAMRIG_ASSIGN_OR_RETURN(pose.provenance, ReadProvenance(*provenance));
   }
   return pose;
 }

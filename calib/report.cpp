@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "calib/report_figures.h"
 #include "common/atomic_file.h"
 
 namespace camrig::calib {
@@ -47,7 +48,12 @@ cv::Mat ResidualPlot(const IntrinsicsResult& result) {
       inlier.push_back(view.inlier[i]);
     }
   }
-  const double range = std::max(4.0 * result.calibration.rms_px, 1e-3);  // half-width of the scatter, px
+  // Half-width of the scatter: every residual inside (none clipped to the border).
+  double largest = 4.0 * result.calibration.rms_px;
+  for (const auto& r : residuals) {
+    if (r.norm() < 1e6) largest = std::max({largest, std::abs(r.x()), std::abs(r.y())});
+  }
+  const double range = std::max(1.05 * largest, 1e-3);
   const double scale = (kSide / 2 - 20) / range;
   const cv::Point origin(kSide / 2, kSide / 2);
   cv::line(plot, {20, origin.y}, {kSide - 20, origin.y}, cv::Scalar(180, 180, 180));
@@ -83,35 +89,54 @@ cv::Mat ResidualPlot(const IntrinsicsResult& result) {
   return plot;
 }
 
-cv::Mat CoveragePlot(const IntrinsicsResult& result, const CoverageMap& coverage) {
-  const CameraIntrinsics& camera = result.calibration.intrinsics;
-  const double scale = std::min(1.0, 960.0 / std::max(1, camera.width));
-  cv::Mat plot(static_cast<int>(camera.height * scale), static_cast<int>(camera.width * scale), CV_8UC3,
-               cv::Scalar(255, 255, 255));
-  const double cell_w = static_cast<double>(plot.cols) / coverage.cells_x;
-  const double cell_h = static_cast<double>(plot.rows) / coverage.cells_y;
-  for (int cy = 0; cy < coverage.cells_y; ++cy) {
-    for (int cx = 0; cx < coverage.cells_x; ++cx) {
-      const cv::Point a(static_cast<int>(cx * cell_w), static_cast<int>(cy * cell_h));
-      const cv::Point b(static_cast<int>((cx + 1) * cell_w) - 1, static_cast<int>((cy + 1) * cell_h) - 1);
-      if (coverage.counts[static_cast<std::size_t>(cy * coverage.cells_x + cx)] == 0) {
-        cv::rectangle(plot, a, b, cv::Scalar(200, 200, 255), cv::FILLED);  // empty cell: red tint and a cross
-        cv::line(plot, a, b, cv::Scalar(0, 0, 255));
-        cv::line(plot, {a.x, b.y}, {b.x, a.y}, cv::Scalar(0, 0, 255));
-      }
-      cv::rectangle(plot, a, b, cv::Scalar(160, 160, 160));
+std::string HtmlEscaped(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (c == '<') {
+      out += "&lt;";
+    } else if (c == '>') {
+      out += "&gt;";
+    } else if (c == '&') {
+      out += "&amp;";
+    } else {
+      out += c;
     }
   }
-  for (const auto& view : result.views) {
-    for (std::size_t i = 0; i < view.corners_px.size(); ++i) {
-      if (!view.used || !view.inlier[i]) continue;
-      cv::circle(plot,
-                 cv::Point(static_cast<int>(view.corners_px[i].x() * scale),
-                           static_cast<int>(view.corners_px[i].y() * scale)),
-                 1, cv::Scalar(120, 60, 0), cv::FILLED);
-    }
+  return out;
+}
+
+// One page linking the pictures, with what each shows, and the text report.
+std::string ReportHtml(const std::string& report_text) {
+  const struct {
+    const char* file;
+    const char* caption;
+  } figures[] = {
+      {"views.png",
+       "Per-view RMS error. Red bars: views flagged as outliers against the others (robust z > 5); "
+       "hatched: dropped with --drop-bad-views."},
+      {"worst_views.png",
+       "The three worst views: detected corners (green) and where the model reprojects them "
+       "(red), the difference exaggerated. A bent board or motion blur shows here."},
+      {"residual_field.png",
+       "Residual vectors across the image, colour = view. A systematic swirl or radial "
+       "pattern means the lens model does not fit; random arrows are noise."},
+      {"coverage.png",
+       "Inlier corners per image cell. Empty cells (red cross) are extrapolated: add views with "
+       "the board there."},
+      {"residuals.png", "All residuals as a scatter (left) and their norms as a histogram (right)."},
+  };
+  std::string html =
+      "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>camrig intrinsic calibration</title>\n"
+      "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:100%;"
+      "border:1px solid #ccc}figcaption{margin-bottom:2em}</style></head><body>\n"
+      "<h1>camrig intrinsic calibration</h1>\n";
+  for (const auto& figure : figures) {
+    html += std::string("<figure><a href=\"") + figure.file + "\"><img src=\"" + figure.file + "\" alt=\"" +
+            figure.file + "\"></a><figcaption>" + figure.caption + "</figcaption></figure>\n";
   }
-  return plot;
+  html += "<h2>report.txt</h2>\n<pre>" + HtmlEscaped(report_text) +
+          "</pre>\n<p>Per-view numbers: <a href=\"views.csv\">views.csv</a></p>\n</body></html>\n";
+  return html;
 }
 
 }  // namespace
@@ -169,11 +194,15 @@ Status WriteIntrinsicsReport(const std::string& dir, const IntrinsicsResult& res
   CAMRIG_RETURN_IF_ERROR(MakeDirectories(dir));
   const CoverageMap coverage = ComputeCoverage(result);
   std::ostringstream csv;
-  csv << "image,used,corners_detected,corners_used,rms_px,skip_reason\n";
+  csv << "image,used,corners_detected,corners_used,rms_px,rms_all_px,robust_z,bad_view,tilt_deg,skip_"
+         "reason\n";
   for (const auto& view : result.views) {
+    const bool solved = !view.residuals_px.empty();
     csv << CsvField(view.source) << "," << (view.used ? 1 : 0) << "," << view.corners_detected << ","
         << view.corners_used << "," << (view.used ? Fixed(view.rms_px, 5) : std::string()) << ","
-        << CsvField(view.skip_reason) << "\n";
+        << (solved ? Fixed(view.rms_all_px, 5) : std::string()) << ","
+        << (solved ? Fixed(view.robust_z, 2) : std::string()) << "," << (view.bad_view ? 1 : 0) << ","
+        << (view.used ? Fixed(view.tilt_deg, 1) : std::string()) << "," << CsvField(view.skip_reason) << "\n";
   }
   CAMRIG_RETURN_IF_ERROR(WriteFileAtomic(dir + "/views.csv", csv.str()));
 
@@ -186,6 +215,11 @@ Status WriteIntrinsicsReport(const std::string& dir, const IntrinsicsResult& res
        << result.calibration.corners_used << " (" << result.corners_rejected << " rejected as outliers)\n"
        << "RMS reprojection error " << Fixed(result.calibration.rms_px) << " px (OpenCV first estimate "
        << Fixed(result.opencv_rms_px) << " px)\n\n"
+       << "stddev (camrig): from Ceres' covariance of the final least-squares solve, scaled by the residual\n"
+       << "  variance; it matches the scatter over repeated renders (intrinsics_accuracy_test).\n"
+       << "stddev (OpenCV): calibrateCamera's own figure for its first estimate, for comparison; on OpenCV "
+          "4.6\n"
+       << "  it is overstated. Use the camrig column.\n\n"
        << "parameter      value            stddev (camrig)   stddev (OpenCV)\n";
   const double values[] = {
       c.fx,           c.fy, c.cx, c.cy, c.distortion[0], c.distortion[1], c.distortion[2], c.distortion[3],
@@ -212,7 +246,11 @@ Status WriteIntrinsicsReport(const std::string& dir, const IntrinsicsResult& res
   for (const auto& w : warnings) text << "  " << w << "\n";
   CAMRIG_RETURN_IF_ERROR(WriteFileAtomic(dir + "/report.txt", text.str()));
   CAMRIG_RETURN_IF_ERROR(WritePng(dir + "/residuals.png", ResidualPlot(result)));
-  CAMRIG_RETURN_IF_ERROR(WritePng(dir + "/coverage.png", CoveragePlot(result, coverage)));
+  CAMRIG_RETURN_IF_ERROR(WritePng(dir + "/coverage.png", CoverageHeatmap(result, coverage)));
+  CAMRIG_RETURN_IF_ERROR(WritePng(dir + "/views.png", ViewErrorChart(result)));
+  CAMRIG_RETURN_IF_ERROR(WritePng(dir + "/residual_field.png", ResidualField(result)));
+  CAMRIG_RETURN_IF_ERROR(WritePng(dir + "/worst_views.png", WorstViews(result, WorstViewIndices(result))));
+  CAMRIG_RETURN_IF_ERROR(WriteFileAtomic(dir + "/report.html", ReportHtml(text.str())));
   return OkStatus();
 }
 

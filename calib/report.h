@@ -1,7 +1,7 @@
 // The evidence of an intrinsic calibration (`camrig-calib intrinsics --report DIR`): per-image RMS and corner
-// counts (views.csv, report.txt), a residual plot (residuals.png) and a coverage map of where the corners
-// fell (coverage.png), with warnings when the image corners were not covered or fewer views than recommended
-// were used.
+// counts (views.csv, report.txt), the pictures of calib/report_figures.h, a residual scatter (residuals.png)
+// and report.html linking them all, with warnings when the image corners were not covered or fewer views than
+// recommended were used.
 #pragma once
 
 #include <string>
@@ -24,7 +24,8 @@ CoverageMap ComputeCoverage(const IntrinsicsResult& result, int cells_x = 8, int
 // The calibration's warnings plus the coverage warnings.
 std::vector<std::string> CalibrationWarnings(const IntrinsicsResult& result, const CoverageMap& coverage);
 
-// Writes DIR/report.txt, DIR/views.csv, DIR/residuals.png, DIR/coverage.png (DIR is created).
+// Writes DIR/report.txt, DIR/views.csv, DIR/report.html and its pictures: views.png, worst_views.png,
+// residual_field.png, coverage.png, residuals.png (DIR is created).
 Status WriteIntrinsicsReport(const std::string& dir, const IntrinsicsResult& result);
 
 }  // namespace camrig::calib

@@ -34,6 +34,16 @@ std::optional<Eigen::Vector2d> PixelToPlaneMapper::Map(const Eigen::Vector2d& pi
   return PixelToWorldPlane(camera_, cam_from_world_, pixel);
 }
 
+namespace {
+
+bool InsideImage(const CameraIntrinsics& camera, const Eigen::Vector2d& pixel) {
+  if (camera.width <= 0 || camera.height <= 0) return true;  // size unknown: nothing to check against
+  return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() <= camera.width - 0.5 &&
+         pixel.y() <= camera.height - 0.5;
+}
+
+}  // namespace
+
 TransformResult TransformField(const PixelField& field, const PixelToPlaneMapper& mapper) {
   TransformResult result;
   result.mapped.reserve(field.points.size());
@@ -49,6 +59,10 @@ TransformResult TransformField(const PixelField& field, const PixelToPlaneMapper
     WorldPoint world;
     world.position_mm = *start;
     if (end) world.displacement_mm = *end - *start;
+    world.outside_image =
+        !InsideImage(mapper.camera(), point.pixel) ||
+        (point.displacement_px && !InsideImage(mapper.camera(), point.pixel + *point.displacement_px));
+    if (world.outside_image) result.outside_image_lines.push_back(point.source_line);
     result.mapped.emplace_back(world);
     ++result.mapped_count;
   }

@@ -29,6 +29,7 @@ class PixelToPlaneMapper {
 
   // (x, y) in mm, or nullopt when the pixel cannot be undistorted or its ray misses the plane.
   std::optional<Eigen::Vector2d> Map(const Eigen::Vector2d& pixel) const;
+  const CameraIntrinsics& camera() const { return camera_; }
 
  private:
   MappingMethod method_ = MappingMethod::kRay;
@@ -42,6 +43,9 @@ struct TransformResult {
   std::vector<std::optional<WorldPoint>> mapped;  // one per input point
   int mapped_count = 0;
   std::vector<int> off_plane_lines;  // source lines whose point (or displaced point) missed the plane
+  // Source lines whose point (or displaced point) is outside the calibrated image (pixel centres
+  // -0.5 .. width - 0.5): mapped, but by an extrapolated lens model. Flagged per point in the output.
+  std::vector<int> outside_image_lines;
 };
 
 TransformResult TransformField(const PixelField& field, const PixelToPlaneMapper& mapper);

@@ -8,10 +8,10 @@ packages=(
   build-essential cmake ninja-build pkg-config ccache git
   libopencv-dev libopencv-contrib-dev libceres-dev libeigen3-dev
   libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
-  libsystemd-dev libgpiod-dev libcamera-dev libmatio-dev libcpp-httplib-dev
+  libsystemd-dev libgpiod-dev libcamera-dev libmatio-dev libcpp-httplib-dev libssl-dev libcairo2-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   zlib1g-dev libtiff-dev pngcheck python3-pil python3-numpy
-  systemd iproute2 util-linux procps shellcheck
+  systemd iproute2 util-linux procps shellcheck poppler-utils
 )
 if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206

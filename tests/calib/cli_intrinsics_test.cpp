@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -61,8 +62,11 @@ TEST_F(CliIntrinsics, BoardWritesYamlTrueSizeSvgAndPreviewAndWarnsAboutEvenRows)
   std::ifstream svg_file(Path("out/board.svg"));
   std::stringstream svg;
   svg << svg_file.rdbuf();
-  // 7 x 25 + 2 x 10 = 195 mm by 6 x 25 + 2 x 10 = 170 mm, user units = mm.
-  EXPECT_NE(svg.str().find("width=\"195mm\" height=\"170mm\" viewBox=\"0 0 195 170\""), std::string::npos);
+  // 7 x 25 + 2 x 10 = 195 mm by 6 x 25 + 2 x 10 + 28 (the strip of marks) = 198 mm, user units = mm.
+  EXPECT_NE(svg.str().find("width=\"195mm\" height=\"198mm\" viewBox=\"0 0 195 198\""), std::string::npos);
+  EXPECT_NE(svg.str().find("THIS EDGE DOWN"), std::string::npos);
+  EXPECT_NE(svg.str().find("PRINT AT 100 %"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(Path("out/board.pdf")));
   const cv::Mat preview = cv::imread(Path("out/board.png"), cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(preview.empty());
   EXPECT_NEAR(static_cast<double>(preview.cols) / preview.rows, 195.0 / 170.0, 0.01);
@@ -122,6 +126,79 @@ TEST_F(CliIntrinsics, BadInputExitsWithTwoAndNamesTheProblem) {
   EXPECT_EQ(code, 2);
   EXPECT_NE(err.find("blank1.png"), std::string::npos) << err;
   EXPECT_NE(err.find("only 0 usable view"), std::string::npos) << err;
+}
+
+// Runs a shell command; its exit status.
+int Shell(const std::string& command) {
+  return std::system(command.c_str());
+}
+
+TEST_F(CliIntrinsics, PdfRastersToTheAnalyticBoardOnA4WithLabelScaleBarAndOriginMark) {
+  if (Shell("command -v pdftoppm >/dev/null && command -v pdftotext >/dev/null") != 0) {
+    GTEST_SKIP() << "pdftoppm/pdftotext (poppler-utils) not installed";
+  }
+  // 9 x 7 squares of 18 mm, markers of 14 mm = 7 cells of 2 mm: every edge at a whole millimetre.
+  ASSERT_EQ(Run({"board", "--squares-x", "9", "--squares-y", "7", "--square-mm", "18", "--marker-mm", "14",
+                 "--paper", "a4", "--out", Path("pdf")}),
+            0);
+  ASSERT_EQ(Shell("pdftoppm -r 127 -gray -png -singlefile " + Path("pdf/board.pdf") + " " + Path("page")), 0);
+  ASSERT_EQ(Shell("pdftotext " + Path("pdf/board.pdf") + " " + Path("page.txt")), 0);
+  const cv::Mat page = cv::imread(Path("page.png"), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(page.empty());
+  constexpr double kPxPerMm = 127 / 25.4;
+  EXPECT_NEAR(page.cols / kPxPerMm, 210, 0.5);  // A4 portrait
+  EXPECT_NEAR(page.rows / kPxPerMm, 297, 0.5);
+  CharucoBoardSpec spec{9, 7, 18, 14};
+  auto board = CharucoBoard::Create(spec);
+  ASSERT_TRUE(board.ok());
+  const SheetLayout sheet = LayoutSheet(*board, 10);
+  const double left = (210 - sheet.width_mm) / 2 + sheet.board_left_mm;
+  const double top = (297 - sheet.height_mm) / 2 + sheet.board_top_mm;
+  const auto grey_at = [&](double x_mm, double y_mm) {
+    return page.at<std::uint8_t>(static_cast<int>(y_mm * kPxPerMm), static_cast<int>(x_mm * kPxPerMm));
+  };
+  int samples = 0, mismatched = 0;
+  for (double x = 0.5; x < board->width_mm(); x += 1) {
+    for (double y = 0.5; y < board->height_mm(); y += 1, ++samples) {
+      const bool white = board->IntensityAt(x, y) > 0.5f;  // world: y up from the lower-left corner
+      const bool printed_white = grey_at(left + x, top + board->height_mm() - y) > 128;
+      if (white != printed_white) ++mismatched;
+    }
+  }
+  EXPECT_EQ(mismatched, 0) << "of " << samples;
+  // The x axis of the origin mark runs 4 mm below the bottom edge, from the corner to the right.
+  int dark = 0;
+  for (double x = 2; x < 25; x += 1) dark += grey_at(left + x, top + board->height_mm() + 4) < 128 ? 1 : 0;
+  EXPECT_GT(dark, 20);
+  std::ifstream text_file(Path("page.txt"));
+  std::stringstream text;
+  text << text_file.rdbuf();
+  EXPECT_NE(text.str().find("PRINT AT 100 %"), std::string::npos) << text.str();
+  EXPECT_NE(text.str().find("9 x 7 squares, square 18 mm, marker 14 mm, DICT_5X5_100"), std::string::npos)
+      << text.str();
+  EXPECT_NE(text.str().find("THIS EDGE DOWN"), std::string::npos) << text.str();
+  EXPECT_NE(text.str().find("100 mm"), std::string::npos) << text.str();
+}
+
+TEST_F(CliIntrinsics, BoardTooBigForThePaperIsWarned) {
+  ::testing::internal::CaptureStderr();
+  ASSERT_EQ(Run({"board", "--squares-x", "15", "--squares-y", "11", "--square-mm", "20", "--marker-mm", "15",
+                 "--out", Path("big")}),
+            0);
+  std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("does not fit on A4"), std::string::npos) << err;
+  ::testing::internal::CaptureStderr();
+  ASSERT_EQ(Run({"board", "--squares-x", "15", "--squares-y", "11", "--square-mm", "20", "--marker-mm", "15",
+                 "--paper", "A3", "--out", Path("big")}),
+            0);
+  err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(err.find("does not fit"), std::string::npos) << err;
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(Run({"board", "--squares-x", "5", "--squares-y", "5", "--square-mm", "20", "--marker-mm", "15",
+                 "--paper", "B5", "--out", Path("big")}),
+            2);
+  err = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("B5"), std::string::npos) << err;
 }
 
 TEST(BoardPrint, SvgRectanglesAreTheAnalyticBoard) {

@@ -197,12 +197,16 @@ TEST(IntrinsicsUncertainty, PredictedStddevMatchesScatterOverRepeatedNoisyRender
   }
 }
 
-TEST(IntrinsicsInput, TooFewViewsIsAnError) {
-  std::vector<ViewObservation> views;
-  for (int i = 0; i < 3; ++i) views.push_back(Observe(AccuracyImages()[static_cast<std::size_t>(i)], "v"));
+TEST(IntrinsicsInput, OneViewIsAnErrorThreeViewsAWarning) {
+  std::vector<ViewObservation> views{Observe(AccuracyImages()[0], "v0")};
   auto result = CalibrateIntrinsics(views, IntrinsicsBoard(), QuietOptions());
   ASSERT_FALSE(result.ok());
-  EXPECT_NE(result.error().message().find("only 3 usable"), std::string::npos) << result.error().message();
+  EXPECT_NE(result.error().message().find("only 1 usable"), std::string::npos) << result.error().message();
+  for (int i = 1; i < 3; ++i) views.push_back(Observe(AccuracyImages()[static_cast<std::size_t>(i)], "v"));
+  result = CalibrateIntrinsics(views, IntrinsicsBoard(), QuietOptions());
+  ASSERT_TRUE(result.ok()) << result.error().message();
+  ASSERT_FALSE(result->warnings.empty());
+  EXPECT_NE(result->warnings[0].find("fewer than 5"), std::string::npos) << result->warnings[0];
 }
 
 TEST(IntrinsicsInput, UnreadableAndBoardlessImagesAreSkippedAndListed) {

@@ -1,0 +1,348 @@
+#include "calib/report_figures.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+
+#include "calib/report.h"
+
+namespace camrig::calib {
+namespace {
+
+const cv::Scalar kBlack(0, 0, 0), kGrey(150, 150, 150), kBlue(170, 90, 20), kRed(30, 30, 220),
+    kGreen(40, 150, 40), kWhite(255, 255, 255);
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+
+std::string Fixed(double value, int decimals) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value);
+  return buffer;
+}
+
+void Text(cv::Mat& image, const std::string& text, cv::Point at, double scale = 0.45,
+          const cv::Scalar& colour = kBlack, int thickness = 1) {
+  cv::putText(image, text, at, kFont, scale, colour, thickness, cv::LINE_AA);
+}
+
+void CentredText(cv::Mat& image, const std::string& text, cv::Point centre, double scale = 0.45,
+                 int thickness = 1) {
+  int baseline = 0;
+  const cv::Size size = cv::getTextSize(text, kFont, scale, thickness, &baseline);
+  Text(image, text, {centre.x - size.width / 2, centre.y + size.height / 2}, scale, kBlack, thickness);
+}
+
+void Title(cv::Mat& image, const std::string& title) {
+  CentredText(image, title, {image.cols / 2, 16}, 0.55, 1);
+}
+
+// A "nice" tick step (1, 2 or 5 times a power of ten) giving about `ticks` intervals over `range`.
+double TickStep(double range, int ticks = 5) {
+  const double raw = range / ticks;
+  const double power = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0, 10.0}) {
+    if (m * power >= raw) return m * power;
+  }
+  return 10 * power;
+}
+
+int Decimals(double step) {
+  return std::max(0, static_cast<int>(std::ceil(-std::log10(step) + 1e-9)));
+}
+
+// A vertical axis from 0 to y_max at the left of `plot`, ticks and label.
+void YAxis(cv::Mat& image, const cv::Rect& plot, double y_max, const std::string& label) {
+  const double step = TickStep(y_max);
+  cv::line(image, plot.tl(), {plot.x, plot.br().y}, kBlack);
+  for (double y = 0; y <= y_max * 1.0001; y += step) {
+    const int py = plot.br().y - static_cast<int>(std::lround(y / y_max * plot.height));
+    cv::line(image, {plot.x - 4, py}, {plot.x, py}, kBlack);
+    cv::line(image, {plot.x + 1, py}, {plot.br().x, py}, cv::Scalar(230, 230, 230));
+    Text(image, Fixed(y, Decimals(step)), {plot.x - 48, py + 4}, 0.38);
+  }
+  cv::Mat rotated;
+  cv::Mat strip(22, plot.height, CV_8UC3, kWhite);
+  CentredText(strip, label, {strip.cols / 2, 10}, 0.42);
+  cv::rotate(strip, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+  rotated.copyTo(image(cv::Rect(2, plot.y, rotated.cols, rotated.rows)));
+}
+
+void LegendEntry(cv::Mat& image, cv::Point at, const cv::Scalar& colour, const std::string& text, bool line) {
+  if (line) {
+    cv::line(image, {at.x, at.y - 4}, {at.x + 18, at.y - 4}, colour, 2);
+  } else {
+    cv::rectangle(image, {at.x, at.y - 10}, {at.x + 18, at.y}, colour, cv::FILLED);
+  }
+  Text(image, text, {at.x + 24, at.y}, 0.4);
+}
+
+void Arrow(cv::Mat& image, cv::Point2d from, cv::Point2d to, const cv::Scalar& colour, int thickness = 1) {
+  cv::arrowedLine(image, from, to, colour, thickness, cv::LINE_AA, 0, 0.25);
+}
+
+// Colours for views: a fixed cycle of distinguishable hues.
+cv::Scalar ViewColour(std::size_t v) {
+  static const cv::Scalar kCycle[] = {{180, 119, 31},  {14, 127, 255}, {44, 160, 44},   {40, 39, 214},
+                                      {189, 103, 148}, {75, 86, 140},  {194, 119, 227}, {127, 127, 127},
+                                      {34, 189, 188},  {207, 190, 23}};
+  return kCycle[v % (sizeof(kCycle) / sizeof(kCycle[0]))];
+}
+
+std::string BaseName(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+// The factor that draws the 95th-percentile residual `target_px` long.
+double Exaggeration(const IntrinsicsResult& result, double target_px) {
+  std::vector<double> norms;
+  for (const auto& view : result.views) {
+    for (const auto& r : view.residuals_px) {
+      if (r.norm() < 1e6) norms.push_back(r.norm());
+    }
+  }
+  if (norms.empty()) return 1;
+  const auto at = norms.begin() + static_cast<std::ptrdiff_t>(0.95 * static_cast<double>(norms.size() - 1));
+  std::nth_element(norms.begin(), at, norms.end());
+  const double p95 = std::max(*at, 1e-4);
+  // A round factor (1, 2, 5 x 10^k) so that the legend reads simply.
+  const double raw = target_px / p95;
+  const double power = std::pow(10.0, std::floor(std::log10(raw)));
+  double factor = power;
+  for (double m : {1.0, 2.0, 5.0}) {
+    if (m * power <= raw) factor = m * power;
+  }
+  return factor;
+}
+
+// A scale arrow and its label at `at`: an arrow of `length_px` residual pixels drawn exaggerated.
+void ScaleArrow(cv::Mat& image, cv::Point at, double exaggeration, double scale_to_canvas) {
+  double residual = TickStep(60.0 / (exaggeration * scale_to_canvas), 1);
+  const double drawn = residual * exaggeration * scale_to_canvas;
+  cv::rectangle(image, {at.x - 6, at.y - 18}, {at.x + static_cast<int>(drawn) + 150, at.y + 8}, kWhite,
+                cv::FILLED);
+  Arrow(image, at, {at.x + drawn, static_cast<double>(at.y)}, kRed, 2);
+  Text(image, Fixed(residual, Decimals(residual)) + " px residual (x" + Fixed(exaggeration, 0) + ")",
+       {at.x + static_cast<int>(drawn) + 6, at.y + 4}, 0.4);
+}
+
+}  // namespace
+
+cv::Mat ViewErrorChart(const IntrinsicsResult& result) {
+  std::vector<int> shown;
+  double y_max = 0;
+  for (std::size_t v = 0; v < result.views.size(); ++v) {
+    const auto& view = result.views[v];
+    if (view.residuals_px.empty()) continue;  // skipped before the solve
+    shown.push_back(static_cast<int>(v));
+    y_max = std::max(y_max, view.rms_all_px);
+  }
+  y_max = std::max({y_max, result.bad_view_threshold_px, 1e-3}) * 1.1;
+  const int bar_w = std::clamp(700 / std::max<int>(1, static_cast<int>(shown.size())), 4, 40);
+  const cv::Rect plot(70, 50, std::max(300, bar_w * static_cast<int>(shown.size())), 300);
+  cv::Mat image(plot.br().y + 70, plot.br().x + 30, CV_8UC3, kWhite);
+  Title(image, "Per-view reprojection error (RMS over all detected corners)");
+  YAxis(image, plot, y_max, "RMS reprojection error (px)");
+  for (std::size_t i = 0; i < shown.size(); ++i) {
+    const auto& view = result.views[static_cast<std::size_t>(shown[i])];
+    const int x = plot.x + static_cast<int>(i) * bar_w + 1;
+    const int h = static_cast<int>(std::lround(view.rms_all_px / y_max * plot.height));
+    const cv::Rect bar(x, plot.br().y - h, std::max(1, bar_w - 2), std::max(1, h));
+    const cv::Scalar colour = view.bad_view ? kRed : kBlue;
+    cv::rectangle(image, bar, view.used ? colour : kGrey, cv::FILLED);
+    if (!view.used) {  // dropped: hatched
+      for (int k = -bar.height; k < bar.width; k += 5) {
+        cv::line(image, {bar.x + k, bar.br().y}, {bar.x + k + bar.height, bar.y}, colour);
+      }
+      cv::rectangle(image, bar, colour);
+    }
+    if (shown.size() <= 40 || i % 5 == 0) {
+      CentredText(image, std::to_string(shown[i]), {x + bar_w / 2, plot.br().y + 12}, 0.32);
+    }
+  }
+  cv::line(image, {plot.x, plot.br().y}, plot.br(), kBlack);
+  CentredText(image, "view (index in the input order)", {plot.x + plot.width / 2, plot.br().y + 32}, 0.42);
+  const auto hline = [&](double value, const cv::Scalar& colour) {
+    const int y = plot.br().y - static_cast<int>(std::lround(value / y_max * plot.height));
+    for (int x = plot.x; x < plot.br().x; x += 10) cv::line(image, {x, y}, {x + 5, y}, colour, 2);
+  };
+  hline(result.median_view_rms_px, kGreen);
+  if (result.bad_view_threshold_px > 0) hline(result.bad_view_threshold_px, kRed);
+  const int ly = plot.br().y + 56;
+  LegendEntry(image, {plot.x, ly}, kBlue, "view", false);
+  LegendEntry(image, {plot.x + 80, ly}, kRed, "flagged outlier", false);
+  LegendEntry(image, {plot.x + 230, ly}, kGrey, "dropped", false);
+  LegendEntry(image, {plot.x + 330, ly}, kGreen, "median " + Fixed(result.median_view_rms_px, 3) + " px",
+              true);
+  if (result.bad_view_threshold_px > 0) {
+    LegendEntry(image, {plot.x + 500, ly}, kRed, "flag above " + Fixed(result.bad_view_threshold_px, 3),
+                true);
+  }
+  return image;
+}
+
+cv::Mat ResidualField(const IntrinsicsResult& result) {
+  const CameraIntrinsics& camera = result.calibration.intrinsics;
+  const double scale = std::min(1.0, 900.0 / std::max(1, camera.width));
+  const cv::Rect plot(60, 40, static_cast<int>(camera.width * scale),
+                      static_cast<int>(camera.height * scale));
+  cv::Mat image(plot.br().y + 60, plot.br().x + 30, CV_8UC3, kWhite);
+  Title(image, "Residual vectors over the image (projected - detected), colour = view");
+  cv::rectangle(image, plot, kBlack);
+  const double exaggeration = Exaggeration(result, 0.03 * plot.width / scale);
+  for (std::size_t v = 0; v < result.views.size(); ++v) {
+    const auto& view = result.views[v];
+    for (std::size_t i = 0; i < view.residuals_px.size(); ++i) {
+      if (view.residuals_px[i].norm() > 1e6) continue;
+      const cv::Point2d from(plot.x + view.corners_px[i].x() * scale,
+                             plot.y + view.corners_px[i].y() * scale);
+      const cv::Point2d to =
+          from + cv::Point2d(view.residuals_px[i].x(), view.residuals_px[i].y()) * (exaggeration * scale);
+      cv::line(image, from, to, view.inlier[i] ? ViewColour(v) : kRed, 1, cv::LINE_AA);
+      cv::circle(image, from, 1, ViewColour(v), cv::FILLED);
+    }
+  }
+  // Pixel axes along the top and left edges.
+  const double step = TickStep(camera.width);
+  for (double u = 0; u <= camera.width; u += step) {
+    const int x = plot.x + static_cast<int>(u * scale);
+    cv::line(image, {x, plot.br().y}, {x, plot.br().y + 4}, kBlack);
+    CentredText(image, Fixed(u, 0), {x, plot.br().y + 14}, 0.35);
+  }
+  for (double vv = 0; vv <= camera.height; vv += step) {
+    const int y = plot.y + static_cast<int>(vv * scale);
+    cv::line(image, {plot.x - 4, y}, {plot.x, y}, kBlack);
+    Text(image, Fixed(vv, 0), {plot.x - 44, y + 4}, 0.35);
+  }
+  CentredText(image, "u (px)", {plot.x + plot.width / 2, plot.br().y + 30}, 0.42);
+  Text(image, "v (px)", {4, plot.y - 8}, 0.42);
+  ScaleArrow(image, {plot.x + 10, plot.br().y + 48}, exaggeration, scale);
+  Text(image, "red: corners rejected as outliers", {plot.x + 330, plot.br().y + 52}, 0.4, kRed);
+  return image;
+}
+
+std::vector<int> WorstViewIndices(const IntrinsicsResult& result, int count) {
+  std::vector<int> order;
+  for (std::size_t v = 0; v < result.views.size(); ++v) {
+    if (!result.views[v].residuals_px.empty()) order.push_back(static_cast<int>(v));
+  }
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return result.views[static_cast<std::size_t>(a)].rms_all_px >
+           result.views[static_cast<std::size_t>(b)].rms_all_px;
+  });
+  if (static_cast<int>(order.size()) > count) order.resize(static_cast<std::size_t>(count));
+  return order;
+}
+
+cv::Mat WorstViews(const IntrinsicsResult& result, const std::vector<int>& views) {
+  const CameraIntrinsics& camera = result.calibration.intrinsics;
+  const double scale = std::min(1.0, 480.0 / std::max(1, camera.width));
+  const int panel_w = static_cast<int>(camera.width * scale),
+            panel_h = static_cast<int>(camera.height * scale);
+  const int columns = std::max<int>(1, static_cast<int>(views.size()));
+  cv::Mat image(panel_h + 110, columns * (panel_w + 20) + 20, CV_8UC3, kWhite);
+  Title(image,
+        "The " + std::to_string(views.size()) + " worst views: detected (green o) vs reprojected (red +)");
+  const double exaggeration = Exaggeration(result, 0.04 * panel_w / scale);
+  for (std::size_t k = 0; k < views.size(); ++k) {
+    const auto& view = result.views[static_cast<std::size_t>(views[k])];
+    const cv::Rect panel(20 + static_cast<int>(k) * (panel_w + 20), 60, panel_w, panel_h);
+    std::error_code ec;
+    const cv::Mat photo = std::filesystem::is_regular_file(view.source, ec)
+                              ? cv::imread(view.source, cv::IMREAD_COLOR)
+                              : cv::Mat();
+    if (photo.cols == camera.width && photo.rows == camera.height) {
+      cv::Mat small;
+      cv::resize(photo, small, panel.size(), 0, 0, cv::INTER_AREA);
+      small.convertTo(small, -1, 0.6, 100);  // faded, so that the marks stand out
+      small.copyTo(image(panel));
+    } else {
+      image(panel).setTo(cv::Scalar(225, 225, 225));
+      CentredText(image, "(image not readable)", {panel.x + panel_w / 2, panel.y + panel_h / 2}, 0.4);
+    }
+    cv::rectangle(image, panel, kBlack);
+    Text(image, "#" + std::to_string(views[k]) + " " + BaseName(view.source), {panel.x, panel.y - 24}, 0.42);
+    Text(image,
+         "RMS " + Fixed(view.rms_all_px, 3) + " px" + (view.bad_view ? ", FLAGGED" : "") +
+             (view.used ? "" : ", dropped"),
+         {panel.x, panel.y - 8}, 0.42, view.bad_view ? kRed : kBlack);
+    for (std::size_t i = 0; i < view.residuals_px.size(); ++i) {
+      if (view.residuals_px[i].norm() > 1e6) continue;
+      const cv::Point2d detected(panel.x + view.corners_px[i].x() * scale,
+                                 panel.y + view.corners_px[i].y() * scale);
+      const cv::Point2d projected =
+          detected + cv::Point2d(view.residuals_px[i].x(), view.residuals_px[i].y()) * (exaggeration * scale);
+      cv::circle(image, detected, 3, kGreen, 1, cv::LINE_AA);
+      cv::line(image, detected, projected, kRed, 1, cv::LINE_AA);
+      cv::drawMarker(image, projected, kRed, cv::MARKER_CROSS, 6, 1);
+    }
+  }
+  ScaleArrow(image, {30, panel_h + 90}, exaggeration, scale);
+  Text(image, "reprojected positions drawn at the exaggerated residual", {330, panel_h + 94}, 0.4);
+  return image;
+}
+
+cv::Mat CoverageHeatmap(const IntrinsicsResult& result, const CoverageMap& coverage) {
+  const CameraIntrinsics& camera = result.calibration.intrinsics;
+  const double scale = std::min(1.0, 800.0 / std::max(1, camera.width));
+  const cv::Rect plot(60, 40, static_cast<int>(camera.width * scale),
+                      static_cast<int>(camera.height * scale));
+  cv::Mat image(plot.br().y + 50, plot.br().x + 110, CV_8UC3, kWhite);
+  Title(image, "Coverage: inlier corners per image cell (all views)");
+  const int peak = std::max(1, *std::max_element(coverage.counts.begin(), coverage.counts.end()));
+  cv::Mat ramp(256, 1, CV_8UC1);
+  for (int i = 0; i < 256; ++i) ramp.at<std::uint8_t>(i) = static_cast<std::uint8_t>(i);
+  cv::Mat colours;
+  cv::applyColorMap(ramp, colours, cv::COLORMAP_VIRIDIS);
+  const auto colour_of = [&](int count) {
+    const cv::Vec3b c = colours.at<cv::Vec3b>(std::clamp(count * 255 / peak, 0, 255));
+    return cv::Scalar(c[0], c[1], c[2]);
+  };
+  const double cell_w = static_cast<double>(plot.width) / coverage.cells_x;
+  const double cell_h = static_cast<double>(plot.height) / coverage.cells_y;
+  for (int cy = 0; cy < coverage.cells_y; ++cy) {
+    for (int cx = 0; cx < coverage.cells_x; ++cx) {
+      const int count = coverage.counts[static_cast<std::size_t>(cy * coverage.cells_x + cx)];
+      const cv::Point a(plot.x + static_cast<int>(cx * cell_w), plot.y + static_cast<int>(cy * cell_h));
+      const cv::Point b(plot.x + static_cast<int>((cx + 1) * cell_w),
+                        plot.y + static_cast<int>((cy + 1) * cell_h));
+      cv::rectangle(image, a, b, count == 0 ? cv::Scalar(200, 200, 255) : colour_of(count), cv::FILLED);
+      if (count == 0) {
+        cv::line(image, a, b, kRed);
+        cv::line(image, {a.x, b.y}, {b.x, a.y}, kRed);
+      }
+      cv::rectangle(image, a, b, kWhite);
+      const cv::Point centre((a.x + b.x) / 2, (a.y + b.y) / 2);
+      cv::putText(image, std::to_string(count), {centre.x - 10, centre.y + 5}, kFont, 0.45,
+                  count > peak / 2 ? kBlack : kWhite, 1, cv::LINE_AA);
+    }
+  }
+  // Axes in pixels.
+  for (int cx = 0; cx <= coverage.cells_x; cx += 2) {
+    const int x = plot.x + static_cast<int>(cx * cell_w);
+    CentredText(image, std::to_string(cx * camera.width / coverage.cells_x), {x, plot.br().y + 12}, 0.35);
+  }
+  for (int cy = 0; cy <= coverage.cells_y; cy += 2) {
+    const int y = plot.y + static_cast<int>(cy * cell_h);
+    Text(image, std::to_string(cy * camera.height / coverage.cells_y), {plot.x - 44, y + 4}, 0.35);
+  }
+  CentredText(image, "u (px)", {plot.x + plot.width / 2, plot.br().y + 30}, 0.42);
+  Text(image, "v (px)", {4, plot.y - 8}, 0.42);
+  // Colour bar.
+  const cv::Rect bar(plot.br().x + 20, plot.y, 20, plot.height);
+  for (int y = 0; y < bar.height; ++y) {
+    const int count = peak - peak * y / std::max(1, bar.height - 1);
+    cv::line(image, {bar.x, bar.y + y}, {bar.br().x, bar.y + y}, colour_of(count));
+  }
+  cv::rectangle(image, bar, kBlack);
+  Text(image, std::to_string(peak), {bar.br().x + 4, bar.y + 10}, 0.38);
+  Text(image, "1", {bar.br().x + 4, bar.br().y}, 0.38);
+  Text(image, "corners", {bar.x - 6, bar.br().y + 18}, 0.38);
+  Text(image, "red x: no corner", {bar.x - 30, bar.br().y + 34}, 0.38, kRed);
+  return image;
+}
+
+}  // namespace camrig::calib

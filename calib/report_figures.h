@@ -1,0 +1,31 @@
+// The pictures of an intrinsic calibration report, drawn with OpenCV: each has a title, axes with units,
+// a legend or colour scale, so that a lab user reads it without this source at hand.
+//  - ViewErrorChart: per-view RMS (all corners) as bars, flagged views red, dropped views hatched grey,
+//    the median and the flagging threshold as lines.
+//  - ResidualField: every corner's residual as a vector over the image, exaggerated, coloured by view, with
+//    a scale arrow.
+//  - WorstViews: the three worst views (largest RMS, dropped ones included), the photo (or a grey frame when
+//    the file is not readable) with detected corners, reprojected corners and the exaggerated residual.
+//  - CoverageHeatmap: inlier corners per image cell, colour-coded with the count written in each cell and
+//    a colour bar.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "calib/intrinsics.h"
+
+namespace camrig::calib {
+
+struct CoverageMap;
+
+cv::Mat ViewErrorChart(const IntrinsicsResult& result);
+cv::Mat ResidualField(const IntrinsicsResult& result);
+cv::Mat CoverageHeatmap(const IntrinsicsResult& result, const CoverageMap& coverage);
+
+// The indices (into result.views) of the `count` worst views with residuals, worst first.
+std::vector<int> WorstViewIndices(const IntrinsicsResult& result, int count = 3);
+// Panels side by side, one per WorstViewIndices entry.
+cv::Mat WorstViews(const IntrinsicsResult& result, const std::vector<int>& views);
+
+}  // namespace camrig::calib
