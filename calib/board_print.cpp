@@ -152,13 +152,9 @@ SheetLayout LayoutSheet(const CharucoBoard& board, double margin_mm) {
   marks.texts.push_back({{bar_left, bar_y + 3.2}, 2.5, true, false, "0"});
   marks.texts.push_back({{bar_left + 50, bar_y + 3.2}, 2.5, true, false, "50"});
   marks.texts.push_back({{bar_left + 100, bar_y + 3.2}, 2.5, true, false, "100 mm"});
-  marks.texts.push_back({{centre, strip + 21.5}, 2.6, true, false, SpecText(board.spec())});
-  marks.texts.push_back({{centre, strip + 25.5},
-                         2.6,
-                         true,
-                         true,
-                         "PRINT AT 100 % (no \"fit to page\"): the scale bar must measure 100.0 mm. "
-                         "Origin: outer lower-left corner."});
+  marks.texts.push_back({{centre, strip + 21.5}, 2.2, true, false, SpecText(board.spec())});
+  const std::string print_note = "PRINT AT 100 % (no \"fit to page\"): the scale bar must measure 100.0 mm";
+  marks.texts.push_back({{centre, strip + 25.5}, 2.2, true, true, print_note});
   return sheet;
 }
 
