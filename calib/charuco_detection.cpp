@@ -170,14 +170,13 @@ Expected<MarkerSightings> DetectMarkers(const cv::Mat& image, const std::string&
 }
 
 Eigen::Vector2d OpenCvCharucoCornerOffsetPx() {
-  // Measured by detection_accuracy_test (raw OpenCV corners against the renderer's truth): OpenCV 4.6's
-  // interpolation returns corners shifted by +0.5 px in x and y (about 0.49 measured). Later releases changed
-  // it again; a release not listed here is assumed unshifted, and the test on that machine says otherwise.
-#if CV_VERSION_MAJOR == 4 && CV_VERSION_MINOR == 6
+  // OpenCV's ChArUco corner refinement moves every corner by -0.5 px before cornerSubPix and by +0.5 px
+  // after it ("adjust sub-pixel coordinates for cornerSubPix"), so its corners are in a pixel-corner-origin
+  // convention while camrig (and cornerSubPix) put pixel centres on integers. The code is the same in
+  // contrib's aruco/charuco.cpp (OpenCV 4.6) and objdetect's charuco_detector.cpp (4.7 on). Measured by
+  // detection_accuracy_test against the renderer's truth: OpenCV 4.6.0 about (0.49, 0.49) px, OpenCV 4.10.0
+  // (0.486, 0.496) px. A release that changes the convention fails that test on the machine that builds it.
   return {0.5, 0.5};
-#else
-  return Eigen::Vector2d::Zero();
-#endif
 }
 
 Expected<CharucoDetection> DetectCharuco(const cv::Mat& image, const CharucoBoard& board,

@@ -1,9 +1,10 @@
 // ChArUco corner detection: the one place that knows whether OpenCV is 4.6 (contrib aruco functions) or
 // 4.7+ (objdetect cv::aruco::CharucoDetector). Markers are detected and ChArUco corners interpolated (on
-// frames larger than 2000 px, in an image reduced by an integer factor); the version's known offset of
-// those corners is removed (OpenCvCharucoCornerOffsetPx), then every corner is refined at full resolution
-// with cornerSubPix and a saddle-point fit (unbiased on oblique corners, where cornerSubPix is off by
-// ~0.05-0.1 px). The result is in camrig's pixel convention: the centre of the top-left pixel is (0, 0).
+// frames larger than 2000 px, in an image reduced by an integer factor); OpenCV's +0.5 px offset of
+// those corners (its pixel-corner-origin convention) is removed (OpenCvCharucoCornerOffsetPx), then every
+// corner is refined at full resolution with cornerSubPix and a saddle-point fit (unbiased on oblique corners,
+// where cornerSubPix is off by ~0.05-0.1 px). The result is in camrig's pixel convention: the centre of the
+// top-left pixel is (0, 0).
 #pragma once
 
 #include <Eigen/Core>
@@ -30,8 +31,8 @@ struct DetectionOptions {
   bool refine = true;
 };
 
-// The offset OpenCV's ChArUco interpolation adds to a corner's true pixel-centre position on this OpenCV
-// version (subtracted by DetectCharuco). Measured on rendered boards by detection_accuracy_test.
+// The offset OpenCV's ChArUco interpolation adds to a corner's true pixel-centre position, (0.5, 0.5) on
+// OpenCV 4.6 to 4.10 (subtracted by DetectCharuco). Measured on rendered boards by detection_accuracy_test.
 Eigen::Vector2d OpenCvCharucoCornerOffsetPx();
 
 // Every marker of a dictionary seen in an image, whether or not its id belongs to the board: the evidence

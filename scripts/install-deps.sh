@@ -18,6 +18,13 @@ if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then
   packages+=(${CAMRIG_DEPS_EXTRA})
 fi
 
+# --list prints the package names, one a line, for tools that build a root from them
+# (scripts/ci-trixie-roots.sh) instead of installing them here.
+if [ "${1:-}" = "--list" ]; then
+  printf '%s\n' "${packages[@]}"
+  exit 0
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

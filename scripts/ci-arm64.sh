@@ -1,0 +1,113 @@
+#!/usr/bin/env bash
+# CI's arm64 step, for the Pis (64-bit Raspberry Pi OS = Debian 13 arm64):
+#   1. cross build in the trixie "cross" root (amd64 GCC 14 cross compiler, Debian 13's :arm64 libraries,
+#      cmake/toolchain-aarch64.cmake), warnings as errors;
+#   2. the unit tests run as arm64 binaries under qemu-user (CMAKE_CROSSCOMPILING_EMULATOR: qemu-aarch64
+#      is named explicitly, so the tests do not depend on the host's binfmt_misc state); the subset is
+#      every test except the labels slow|integration|packaging, which the two native builds (Debian 12
+#      and Debian 13 amd64) run in full: under emulation they cost minutes each and prove nothing the
+#      native runs do not (same sources, same library versions as Debian 13 amd64);
+#   3. arm64 .debs for node, master and calib from the same CPack rules;
+#   4. those .debs installed with apt into the native arm64 trixie root (dependencies resolved from
+#      Debian 13 arm64), where, as arm64 under qemu, `camrig-node --check-config` runs on the shipped
+#      example config and `systemd-analyze verify` on the installed units, and the maintainer scripts'
+#      work (user, groups, spool, enabled unit) is checked.
+#   scripts/ci-arm64.sh                       build dir build-trixie/arm64 (wiped first)
+#   CAMRIG_TRIXIE_KEEP=1 scripts/ci-arm64.sh  keep the build dir and ccache (development)
+#   CAMRIG_ARM64_TESTS='-R Geometry'          other ctest arguments for step 2
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+# shellcheck source=scripts/ci-trixie-lib.sh
+. scripts/ci-trixie-lib.sh
+
+dir=${CAMRIG_TRIXIE_DIR:-$root/build-trixie}
+case "$dir" in "$root"/*) ;; *)
+  echo "ci-arm64: CAMRIG_TRIXIE_DIR must be inside the source tree ($root), which the roots see as /src" >&2
+  exit 1
+  ;;
+esac
+rel=${dir#"$root"/}
+jobs=$(nproc)
+start=$(date +%s)
+scripts/ci-trixie-roots.sh --wait cross
+echo "ci-arm64: cross root ready after $(trixie_elapsed "$start")"
+if [ "${CAMRIG_TRIXIE_KEEP:-0}" != "1" ]; then rm -rf "$dir/arm64" "$dir/ccache-arm64"; fi
+
+# --- 1. cross build ---
+step=$(date +%s)
+TRIXIE_ENV="CCACHE_DIR=/src/$rel/ccache-arm64 CCACHE_BASEDIR=/src"
+trixie_run "$dir/roots/cross" bash -euc '
+  cmake -S /src -B "/src/$1/arm64" -G Ninja -DCMAKE_TOOLCHAIN_FILE=/src/cmake/toolchain-aarch64.cmake \
+    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMRIG_WERROR=ON -DCAMRIG_BUILD_BENCH=OFF
+  echo "ci-arm64: $(aarch64-linux-gnu-g++ --version | head -n1)"
+  cmake --build "/src/$1/arm64" -j"$2"
+  file -L "/src/$1/arm64/capture/camrig-node"
+  file -L "/src/$1/arm64/capture/camrig-node" | grep -q "ARM aarch64" || { echo "ci-arm64: camrig-node is not arm64" >&2; exit 1; }
+' ci-arm64 "$rel" "$jobs"
+echo "ci-arm64: cross configure + build took $(trixie_elapsed "$step")"
+
+# --- 2. unit tests under qemu-user ---
+step=$(date +%s)
+# shellcheck disable=SC2086
+trixie_run "$dir/roots/cross" bash -euc '
+  build=/src/$1/arm64 jobs=$2
+  shift 2
+  cd "$build"
+  grep -q "^CMAKE_CROSSCOMPILING_EMULATOR:.*qemu-aarch64" CMakeCache.txt ||
+    { echo "ci-arm64: no qemu-aarch64 emulator configured" >&2; exit 1; }
+  total=$(ctest -N | sed -n "s/^Total Tests: //p")
+  echo "ci-arm64: $total tests in the arm64 build; running all but the slow|integration|packaging labels under qemu"
+  ctest --output-on-failure -j"$jobs" --timeout 600 -LE "slow|integration|packaging" "$@"
+' ci-arm64 "$rel" "$jobs" ${CAMRIG_ARM64_TESTS:-}
+echo "ci-arm64: qemu test run took $(trixie_elapsed "$step")"
+
+# --- 3. arm64 .debs ---
+step=$(date +%s)
+TRIXIE_ENV="DEB_HOST_ARCH=arm64"
+trixie_run "$dir/roots/cross" bash -euc '
+  cd "/src/$1/arm64" && rm -rf debs && cpack -G DEB -B "/src/$1/arm64/debs" >cpack.log 2>&1 || { cat cpack.log; exit 1; }
+  for deb in debs/*.deb; do
+    echo "ci-arm64: $deb: Architecture $(dpkg-deb -f "$deb" Architecture); Depends: $(dpkg-deb -f "$deb" Depends)"
+    [ "$(dpkg-deb -f "$deb" Architecture)" = arm64 ] || { echo "ci-arm64: $deb is not arm64" >&2; exit 1; }
+  done
+' ci-arm64 "$rel"
+TRIXIE_ENV=""
+echo "ci-arm64: cpack took $(trixie_elapsed "$step")"
+
+# --- 4. install into the arm64 root and check there, as arm64 ---
+scripts/ci-trixie-roots.sh --wait arm64
+step=$(date +%s)
+trixie_run "$dir/roots/arm64" bash -euc '
+  debs=/src/$1/arm64/debs
+  fail=0
+  bad() { echo "FAIL (arm64 root): $*"; fail=1; }
+  echo "ci-arm64: in the arm64 root: uname -m = $(uname -m), dpkg architecture $(dpkg --print-architecture)"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+    "$debs"/camrig-node_*_arm64.deb "$debs"/camrig-master_*_arm64.deb "$debs"/camrig-calib_*_arm64.deb \
+    >/tmp/apt.log 2>&1 || { cat /tmp/apt.log; exit 1; }
+  dpkg -l "camrig-*" | grep "^ii"
+  id -nG camrig | grep -qw video || bad "camrig not in video"
+  id -nG camrig | grep -qw gpio || bad "camrig not in gpio"
+  [ -L /etc/systemd/system/multi-user.target.wants/camrig-node.service ] || bad "camrig-node.service not enabled"
+  camrig-node --version || bad "camrig-node --version"
+  rc=0
+  out=$(camrig-node --check-config --config /etc/camrig/node.yaml.example 2>&1) || rc=$?
+  echo "camrig-node --check-config --config /etc/camrig/node.yaml.example (arm64, exit $rc):"
+  while IFS= read -r line; do echo "  | $line"; done <<<"$out"
+  # This root has no share at /mnt/camrig: the check must fail and say so (a config error would too,
+  # but would not name the storage).
+  [ $rc -ne 0 ] || bad "--check-config passed without the rig storage"
+  grep -q "/mnt/camrig" <<<"$out" || bad "--check-config does not name the missing storage /mnt/camrig"
+  camrig --help >/dev/null || bad "camrig --help"
+  camrig-calib --help >/dev/null || bad "camrig-calib --help"
+  echo "systemd-analyze verify (arm64 $(systemd-analyze --version | head -n1)):"
+  out=$(systemd-analyze verify --man=no /usr/lib/systemd/system/camrig-node.service \
+    /usr/lib/systemd/system/camrig-master.service 2>&1) || bad "installed units fail verify: $out"
+  echo "$out" | sed "s/^/  | /"
+  grep -q camrig <<<"$out" && bad "systemd-analyze verify reports on the camrig units"
+  [ $fail -eq 0 ] && echo "ci-arm64: arm64 packages installed and checked as arm64"
+  exit $fail
+' ci-arm64 "$rel"
+echo "ci-arm64: install check took $(trixie_elapsed "$step"); all of ci-arm64 $(trixie_elapsed "$start")"
