@@ -275,13 +275,16 @@ Status LibcameraCamera::BuildStartControls(const CameraSettings& settings) {
                                            " control; DIC needs a fixed exposure");
     }
   }
-  const lc::ControlInfo& exposure_info = info.find(&lc::controls::ExposureTime)->second;
+  // find() is compared with end() again here although the loop above checked it: GCC 14 cannot see
+  // through that loop and reports the unchecked ->second as a null dereference (-Wnull-dereference,
+  // located in libcamera 0.4's controls.h, ControlValue::type()).
+  const auto exposure_info = info.find(&lc::controls::ExposureTime);
   std::int64_t exposure_min = 0;
   std::int64_t exposure_max = 0;
-  if (exposure_info.min().type() == lc::ControlTypeInteger32 &&
-      exposure_info.max().type() == lc::ControlTypeInteger32) {
-    exposure_min = exposure_info.min().get<std::int32_t>();
-    exposure_max = exposure_info.max().get<std::int32_t>();
+  if (exposure_info != info.end() && exposure_info->second.min().type() == lc::ControlTypeInteger32 &&
+      exposure_info->second.max().type() == lc::ControlTypeInteger32) {
+    exposure_min = exposure_info->second.min().get<std::int32_t>();
+    exposure_max = exposure_info->second.max().get<std::int32_t>();
   }
   if (exposure_max > exposure_min &&
       (settings.exposure_us < exposure_min || settings.exposure_us > exposure_max)) {
