@@ -15,6 +15,7 @@
 #   scripts/ci-arm64.sh                       build dir build-trixie/arm64 (wiped first)
 #   CAMRIG_TRIXIE_KEEP=1 scripts/ci-arm64.sh  keep the build dir and ccache (development)
 #   CAMRIG_ARM64_TESTS='-R Geometry'          other ctest arguments for step 2
+# shellcheck disable=SC2016  # the commands run inside the roots expand their own arguments
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"

@@ -28,13 +28,12 @@ mkdir -p "$roots"
 
 # Packages that are Architecture: all in trixie (no :arm64 variant to ask for).
 arch_all=" libeigen3-dev nlohmann-json3-dev libcli11-dev "
-# Build tools and test helpers that run on the build machine, not on the target.
-host_tools=" build-essential cmake ninja-build pkg-config ccache git systemd iproute2 util-linux procps "
 
 host_setup() {
   local need=()
   command -v mmdebstrap >/dev/null || need+=(mmdebstrap)
   command -v qemu-aarch64-static >/dev/null || need+=(qemu-user-static binfmt-support)
+  command -v arch-test >/dev/null || need+=(arch-test) # mmdebstrap's check for a foreign architecture
   if [ ${#need[@]} -gt 0 ]; then
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need[@]}"
@@ -60,11 +59,12 @@ packages_for() {
       ;;
     cross)
       list=(crossbuild-essential-arm64 qemu-user-static dpkg-dev file)
+      # Libraries (-dev) for the target, everything else (tools the build and the tests run) native.
       for p in "${deps[@]}"; do
-        case "$host_tools" in *" $p "*) list+=("$p") && continue ;; esac
         case "$p" in
           libbenchmark-dev | shellcheck) ;; # the cross build has no benchmarks or packaging tests
           *-dev) case "$arch_all" in *" $p "*) list+=("$p") ;; *) list+=("$p:arm64") ;; esac ;;
+          *) list+=("$p") ;;
         esac
       done
       ;;
@@ -86,6 +86,7 @@ make_root() {
     arm64) arches=arm64 && binfmt_setup ;;
   esac
   mkdir -p "$cache"
+  # force-unsafe-io: a root made for one CI run needs no fsync after every unpacked file.
   if mmdebstrap --variant=minbase --architectures="$arches" --include="$(packages_for "$variant")" \
     --aptopt='Acquire::Retries "3"' --dpkgopt=force-unsafe-io --skip=essential/unlink \
     --setup-hook='mkdir -p "$1"/var/cache/apt/archives/' \

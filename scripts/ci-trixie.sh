@@ -5,6 +5,7 @@
 # scripts/ci-trixie-roots.sh (made now unless a --background job of this run is making it).
 #   scripts/ci-trixie.sh          build dir build-trixie/amd64 (wiped first), ccache build-trixie/ccache
 #   CAMRIG_TRIXIE_KEEP=1 scripts/ci-trixie.sh   keep the build dir and ccache (for development)
+# shellcheck disable=SC2016  # the commands run inside the roots expand their own arguments
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -31,13 +32,13 @@ trixie_run "$dir/roots/amd64" bash -euc '
   gcc_version=$(g++ -dumpfullversion)
   echo "ci-trixie: g++ $gcc_version"
   case "$gcc_version" in 14.*) ;; *) echo "ci-trixie: expected GCC 14, got $gcc_version" >&2 && exit 1 ;; esac
+  # The point of this build is the OpenCV >= 4.7 (objdetect CharucoDetector) path.
+  opencv_version=$(pkg-config --modversion opencv4)
+  echo "ci-trixie: OpenCV $opencv_version"
+  case "$opencv_version" in 4.[0-6].*) echo "ci-trixie: expected OpenCV >= 4.7" >&2 && exit 1 ;; esac
   cmake --build "/src/$1/amd64" -j"$2"
 ' ci-trixie "$rel" "$jobs"
 echo "ci-trixie: configure + build took $(trixie_elapsed "$build_start")"
-
-versions=$(grep -E '^(OpenCV_VERSION|Ceres_VERSION|LIBCAMERA_VERSION|GPIOD_VERSION|GTest_VERSION|yaml-cpp_VERSION):' \
-  "$dir/amd64/CMakeCache.txt" | tr '\n' ' ' || true)
-echo "ci-trixie: configured with: $versions"
 
 test_start=$(date +%s)
 # The whole suite, as on the Debian 12 build: two tests at a time suits a 2-core machine.
