@@ -15,8 +15,10 @@
 #include "calib/merge.h"
 #include "calib/pose.h"
 #include "calib/pose_yaml.h"
+#include "calib/report_figures.h"
 #include "calib/solver_log.h"
 #include "calib/transform.h"
+#include "common/atomic_file.h"
 
 namespace camrig::calib {
 namespace {
@@ -77,6 +79,7 @@ struct PoseArgs {
   std::string board, camera, out, image;
   WindowFlags window;
   bool verbose = false;
+  std::string picture;
 };
 
 int RunPose(const PoseArgs& args) {
@@ -112,6 +115,24 @@ int RunPose(const PoseArgs& args) {
     provenance.options.emplace_back("window_index", std::to_string((*window)->refractive_index));
   }
   pose->provenance = provenance;
+  if (BoardLooksUpsideDown(calibration->intrinsics, pose->cam_from_world, *board)) {
+    std::fprintf(stderr,
+                 "camrig-calib pose: warning: the board's y axis points down in %s: was it held upside down? "
+                 "The world frame follows the print (origin at its outer lower-left corner, y up); turn "
+                 "the board or accept the flipped frame\n",
+                 args.image.c_str());
+  }
+  if (!args.picture.empty()) {
+    std::vector<std::uint8_t> png;
+    try {
+      cv::imencode(".png", PosePicture(grey, calibration->intrinsics, pose->cam_from_world, *board), png);
+    } catch (const cv::Exception& e) {
+      return Fail(kCmd, Error(Errc::kInternal, args.picture + ": " + e.what()));
+    }
+    if (auto status = WriteFileAtomic(args.picture, png.data(), png.size()); !status.ok()) {
+      return Fail(kCmd, status.error());
+    }
+  }
   if (auto status = WritePoseYaml(args.out, *pose); !status.ok()) return Fail(kCmd, status.error());
   const Eigen::Vector3d centre = pose->cam_from_world.SourceOrigin();
   std::printf("pose: %d corners used (%d rejected), RMS %.4f px\n", pose->corners_used,
@@ -278,6 +299,7 @@ void AddPoseCommand(CLI::App& app, int& exit_code) {
   sub->add_option("IMAGE", args->image, "The pose photo")->required();
   args->window.Add(sub, "the board was photographed through (board on its inner face)");
   sub->add_flag("--verbose", args->verbose, "show the solver's own log");
+  sub->add_option("--picture", args->picture, "PNG: the photo with the board outline and world axes drawn");
   sub->callback([args, &exit_code] { exit_code = RunPose(*args); });
 }
 

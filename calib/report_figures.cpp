@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <string>
 
 #include "calib/report.h"
@@ -142,7 +143,7 @@ cv::Mat ViewErrorChart(const IntrinsicsResult& result) {
   }
   y_max = std::max({y_max, result.bad_view_threshold_px, 1e-3}) * 1.1;
   const int bar_w = std::clamp(700 / std::max<int>(1, static_cast<int>(shown.size())), 4, 40);
-  const cv::Rect plot(70, 50, std::max(300, bar_w * static_cast<int>(shown.size())), 300);
+  const cv::Rect plot(70, 50, std::max(620, bar_w * static_cast<int>(shown.size())), 300);
   cv::Mat image(plot.br().y + 70, plot.br().x + 30, CV_8UC3, kWhite);
   Title(image, "Per-view reprojection error (RMS over all detected corners)");
   YAxis(image, plot, y_max, "RMS reprojection error (px)");
@@ -212,15 +213,15 @@ cv::Mat ResidualField(const IntrinsicsResult& result) {
     cv::line(image, {x, plot.br().y}, {x, plot.br().y + 4}, kBlack);
     CentredText(image, Fixed(u, 0), {x, plot.br().y + 14}, 0.35);
   }
-  for (double vv = 0; vv <= camera.height; vv += step) {
+  for (double vv = step; vv <= camera.height; vv += step) {  // 0 is at the u axis' origin
     const int y = plot.y + static_cast<int>(vv * scale);
     cv::line(image, {plot.x - 4, y}, {plot.x, y}, kBlack);
     Text(image, Fixed(vv, 0), {plot.x - 44, y + 4}, 0.35);
   }
   CentredText(image, "u (px)", {plot.x + plot.width / 2, plot.br().y + 30}, 0.42);
   Text(image, "v (px)", {4, plot.y - 8}, 0.42);
-  ScaleArrow(image, {plot.x + 10, plot.br().y + 48}, exaggeration, scale);
-  Text(image, "red: corners rejected as outliers", {plot.x + 330, plot.br().y + 52}, 0.4, kRed);
+  ScaleArrow(image, {plot.x + 10, plot.br().y + 62}, exaggeration, scale);
+  Text(image, "red: corners rejected as outliers", {plot.x + 340, plot.br().y + 66}, 0.4, kRed);
   return image;
 }
 
@@ -317,7 +318,7 @@ cv::Mat CoverageHeatmap(const IntrinsicsResult& result, const CoverageMap& cover
       cv::rectangle(image, a, b, kWhite);
       const cv::Point centre((a.x + b.x) / 2, (a.y + b.y) / 2);
       cv::putText(image, std::to_string(count), {centre.x - 10, centre.y + 5}, kFont, 0.45,
-                  count > peak / 2 ? kBlack : kWhite, 1, cv::LINE_AA);
+                  count == 0 ? kRed : (count > peak / 2 ? kBlack : kWhite), 1, cv::LINE_AA);
     }
   }
   // Axes in pixels.
@@ -325,7 +326,7 @@ cv::Mat CoverageHeatmap(const IntrinsicsResult& result, const CoverageMap& cover
     const int x = plot.x + static_cast<int>(cx * cell_w);
     CentredText(image, std::to_string(cx * camera.width / coverage.cells_x), {x, plot.br().y + 12}, 0.35);
   }
-  for (int cy = 0; cy <= coverage.cells_y; cy += 2) {
+  for (int cy = 2; cy <= coverage.cells_y; cy += 2) {
     const int y = plot.y + static_cast<int>(cy * cell_h);
     Text(image, std::to_string(cy * camera.height / coverage.cells_y), {plot.x - 44, y + 4}, 0.35);
   }
@@ -342,6 +343,74 @@ cv::Mat CoverageHeatmap(const IntrinsicsResult& result, const CoverageMap& cover
   Text(image, "1", {bar.br().x + 4, bar.br().y}, 0.38);
   Text(image, "corners", {bar.x - 6, bar.br().y + 18}, 0.38);
   Text(image, "red x: no corner", {bar.x - 30, bar.br().y + 34}, 0.38, kRed);
+  return image;
+}
+
+// ---- pose ----
+
+namespace {
+
+std::optional<cv::Point2d> ProjectWorld(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+                                        double x_mm, double y_mm) {
+  const auto pixel = ProjectToPixel(camera, cam_from_world * Eigen::Vector3d(x_mm, y_mm, 0));
+  if (!pixel) return std::nullopt;
+  return cv::Point2d(pixel->x(), pixel->y());
+}
+
+}  // namespace
+
+bool BoardLooksUpsideDown(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+                          const CharucoBoard& board) {
+  const auto low = ProjectWorld(camera, cam_from_world, board.width_mm() / 2, 0);
+  const auto high = ProjectWorld(camera, cam_from_world, board.width_mm() / 2, board.height_mm());
+  return low && high && high->y > low->y;  // image v grows downwards: world +y should point up
+}
+
+cv::Mat PosePicture(const cv::Mat& photo, const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+                    const CharucoBoard& board) {
+  cv::Mat image;
+  if (photo.channels() == 1) {
+    cv::Mat grey8;
+    photo.convertTo(grey8, CV_8U, photo.depth() == CV_16U ? 1.0 / 257.0 : 1.0);
+    cv::cvtColor(grey8, image, cv::COLOR_GRAY2BGR);
+  } else {
+    image = photo.clone();
+  }
+  image.convertTo(image, -1, 0.6, 90);  // faded, so that the marks stand out
+  const int thickness = std::max(1, image.cols / 500);
+  const double font = std::max(0.5, image.cols / 1200.0);
+  // The board outline, sampled along each edge (the lens bends straight edges).
+  const double w = board.width_mm(), h = board.height_mm();
+  const double corners[5][2] = {{0, 0}, {w, 0}, {w, h}, {0, h}, {0, 0}};
+  std::vector<cv::Point> outline;
+  for (int e = 0; e < 4; ++e) {
+    for (int k = 0; k < 40; ++k) {
+      const double t = k / 40.0;
+      const auto p =
+          ProjectWorld(camera, cam_from_world, corners[e][0] + t * (corners[e + 1][0] - corners[e][0]),
+                       corners[e][1] + t * (corners[e + 1][1] - corners[e][1]));
+      if (p) outline.emplace_back(*p);
+    }
+  }
+  if (!outline.empty()) cv::polylines(image, outline, true, cv::Scalar(255, 160, 0), thickness, cv::LINE_AA);
+  const double axis = std::min(w, h) / 2;
+  const auto origin = ProjectWorld(camera, cam_from_world, 0, 0);
+  const auto x_end = ProjectWorld(camera, cam_from_world, axis, 0);
+  const auto y_end = ProjectWorld(camera, cam_from_world, 0, axis);
+  if (origin && x_end && y_end) {
+    cv::arrowedLine(image, *origin, *x_end, kRed, 2 * thickness, cv::LINE_AA, 0, 0.08);
+    cv::arrowedLine(image, *origin, *y_end, kGreen, 2 * thickness, cv::LINE_AA, 0, 0.08);
+    cv::circle(image, *origin, 4 * thickness, kBlack, cv::FILLED);
+    Text(image, "x (" + Fixed(axis, 0) + " mm)", *x_end + cv::Point2d(6, 0), font, kRed, thickness);
+    Text(image, "y (" + Fixed(axis, 0) + " mm)", *y_end + cv::Point2d(6, 0), font, kGreen, thickness);
+    Text(image, "origin (0, 0)", *origin + cv::Point2d(6, 18 * font), font, kBlack, thickness);
+  }
+  cv::rectangle(image, {0, 0}, {image.cols, static_cast<int>(40 * font)}, kWhite, cv::FILLED);
+  Text(image,
+       "World frame on the pose photo: board outline " + Fixed(w, 0) + " x " + Fixed(h, 0) +
+           " mm (orange), origin at its outer lower-left corner" +
+           (BoardLooksUpsideDown(camera, cam_from_world, board) ? " - BOARD UPSIDE DOWN?" : ""),
+       {8, static_cast<int>(28 * font)}, font * 0.8, kBlack, thickness);
   return image;
 }
 

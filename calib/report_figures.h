@@ -8,11 +8,13 @@
 //    the file is not readable) with detected corners, reprojected corners and the exaggerated residual.
 //  - CoverageHeatmap: inlier corners per image cell, colour-coded with the count written in each cell and
 //    a colour bar.
+//  - PosePicture: the window photo with the world frame drawn.
 #pragma once
 
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "board/charuco_board.h"
 #include "calib/intrinsics.h"
 
 namespace camrig::calib {
@@ -27,5 +29,13 @@ cv::Mat CoverageHeatmap(const IntrinsicsResult& result, const CoverageMap& cover
 std::vector<int> WorstViewIndices(const IntrinsicsResult& result, int count = 3);
 // Panels side by side, one per WorstViewIndices entry.
 cv::Mat WorstViews(const IntrinsicsResult& result, const std::vector<int>& views);
+
+// `pose --picture`: the pose photo with the board outline, the world origin and the x / y axes drawn, so that
+// a board held upside down (or a wrong board.yaml) is seen at once.
+cv::Mat PosePicture(const cv::Mat& photo, const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+                    const CharucoBoard& board);
+// Whether world +y points down in the image: the board was photographed upside down (or rotated > 90°).
+bool BoardLooksUpsideDown(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
+                          const CharucoBoard& board);
 
 }  // namespace camrig::calib

@@ -224,6 +224,35 @@ TEST(BoardCheck, PoseNamesTheBoardSize) {
   EXPECT_NE(pose.error().message().find("squares_x 7"), std::string::npos) << pose.error().message();
 }
 
+TEST(PosePicture, WorldAxesAreDrawnAndAnUpsideDownBoardIsNoticed) {
+  const CharucoBoard board = MakeBoard(9, 7);
+  const Rigid3d upright = Poses(board, 1, 77)[0];
+  Rigid3d flipped = upright;  // the camera rolled by 180°: the board appears upside down
+  flipped.rotation = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()).toRotationMatrix() * upright.rotation;
+  flipped.translation =
+      Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()).toRotationMatrix() * upright.translation;
+  for (const auto& [truth, upside_down] : {std::pair{upright, false}, std::pair{flipped, true}}) {
+    const cv::Mat photo = Render(board, truth, 5);
+    auto pose = EstimateWindowPoseFromImage(photo, board, SmallCamera(), {});
+    ASSERT_TRUE(pose.ok()) << pose.error().message();
+    EXPECT_EQ(BoardLooksUpsideDown(SmallCamera(), pose->cam_from_world, board), upside_down);
+    const cv::Mat picture = PosePicture(photo, SmallCamera(), pose->cam_from_world, board);
+    ASSERT_EQ(picture.size(), photo.size());
+    // The x axis is drawn red from the origin: the pixel a third of the way along it is red.
+    const auto at = [&](double x, double y) {
+      const auto p = ProjectToPixel(SmallCamera(), truth * Eigen::Vector3d(x, y, 0));
+      return picture.at<cv::Vec3b>(static_cast<int>(std::lround(p->y())),
+                                   static_cast<int>(std::lround(p->x())));
+    };
+    const cv::Vec3b on_x = at(board.height_mm() / 6, 0);
+    EXPECT_GT(on_x[2], 180) << on_x;
+    EXPECT_LT(on_x[1], 100) << on_x;
+    const cv::Vec3b on_y = at(0, board.height_mm() / 6);
+    EXPECT_GT(on_y[1], 120) << on_y;
+    EXPECT_LT(on_y[2], 100) << on_y;
+  }
+}
+
 // A board that was not flat in one photo: its corners pushed radially by up to 3 px (3 sin(π ρ) px, ρ the
 // distance from the corners' centroid over its maximum).
 ViewObservation Warped(ViewObservation view) {
