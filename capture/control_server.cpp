@@ -3,21 +3,79 @@
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 #include <sys/eventfd.h>
+#include <sys/stat.h>
 
 #include <cerrno>
-#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "capture/http_limits.h"
+#include "common/atomic_file.h"
 
 namespace camrig {
 namespace {
 
 // The loop answers within one poll iteration; this only guards against a wedged loop.
 constexpr auto kReplyTimeout = std::chrono::seconds(5);
+// Frames are copied for previews at most this often, and only this long after the last request.
+constexpr Nanos kFramePublishPeriod = 250 * kNanosPerMilli;
+constexpr Nanos kFrameWantedFor = 10 * kNanosPerSecond;
+constexpr auto kFrameWait = std::chrono::milliseconds(1500);
 
-std::string ErrorBody(const std::string& message) {
-  return nlohmann::json{{"error", message}}.dump();
+ControlReply JsonError(int status, const std::string& message) {
+  return {status, nlohmann::json{{"error", message}}, "", ""};
+}
+
+HttpRequestView ViewOf(const httplib::Request& req, std::string_view body) {
+  HttpRequestView view;
+  view.method = req.method;
+  view.path = req.path;
+  view.body = body;
+  for (const auto& [k, v] : req.params) view.params.emplace_back(k, v);
+  for (const auto& [k, v] : req.headers) view.headers.emplace_back(k, v);
+  return view;
+}
+
+void Send(const ControlReply& reply, httplib::Response& res) {
+  res.status = reply.http_status;
+  if (!reply.content_type.empty()) {
+    res.set_content(reply.text, reply.content_type.c_str());
+  } else {
+    // Replace, never throw: a byte that is not UTF-8 must not end the request (or the node).
+    res.set_content(reply.body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n",
+                    "application/json");
+  }
+  res.set_header("Cache-Control", "no-store");
+  res.set_header("X-Content-Type-Options", "nosniff");
+  // A refused client gets no kept-alive connection to hold a worker with.
+  if (reply.http_status >= 400) res.set_header("Connection", "close");
 }
 
 }  // namespace
+
+Expected<std::string> LoadControlToken(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return SystemError("control.token_file " + path, errno);
+  if ((st.st_mode & 077) != 0) {
+    return Error(Errc::kInvalidArgument, "control.token_file " + path +
+                                             " is readable by group or others: chmod 600 it (owner: the "
+                                             "service user)");
+  }
+  CAMRIG_ASSIGN_OR_RETURN(std::string token, ReadFileToString(path));
+  while (!token.empty() && (token.back() == '\n' || token.back() == '\r' || token.back() == ' ')) {
+    token.pop_back();
+  }
+  if (token.size() < 16) {
+    return Error(
+        Errc::kInvalidArgument,
+        "control.token_file " + path + " holds fewer than 16 characters (make one: openssl rand -hex 32)");
+  }
+  for (const char c : token) {
+    if (c < 0x21 || c > 0x7e) {
+      return Error(Errc::kInvalidArgument, "control.token_file " + path + ": only printable ASCII, one line");
+    }
+  }
+  return token;
+}
 
 ControlServer::ControlServer() = default;
 
@@ -25,20 +83,47 @@ ControlServer::~ControlServer() {
   Stop();
 }
 
-Status ControlServer::Start(const std::string& address, int port) {
+Status ControlServer::Start(const std::string& address, int port, ControlPolicy policy, HttpLimits limits) {
+  policy_ = std::move(policy);
   request_fd_.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
   if (!request_fd_.valid()) return SystemError("eventfd for control requests", errno);
   server_ = std::make_unique<httplib::Server>();
-  const auto reply = [](httplib::Response& res, const ControlReply& r) {
-    res.status = r.http_status;
-    res.set_content(r.body, "application/json");
+  ApplyHttpLimits(*server_, limits);
+  server_->set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
+    Send(JsonError(500, "internal error"), res);
+  });
+  // Every method and path goes through ParseControlRequest; bodies are read by us, bounded.
+  const auto plain = [this](const httplib::Request& req, httplib::Response& res) {
+    ControlReply reply;
+    Handle(ViewOf(req, req.body), &reply);
+    Send(reply, res);
   };
-  server_->Get("/status", [this, reply](const httplib::Request&, httplib::Response& res) {
-    reply(res, Post(ControlRequest::Kind::kStatus, ""));
-  });
-  server_->Post("/session", [this, reply](const httplib::Request& req, httplib::Response& res) {
-    reply(res, Post(ControlRequest::Kind::kArmSession, req.body));
-  });
+  const auto with_body = [this](const httplib::Request& req, httplib::Response& res,
+                                const httplib::ContentReader& reader) {
+    std::string body;
+    bool too_large = false;
+    reader([&](const char* data, std::size_t length) {
+      if (body.size() + length > kControlMaxBodyBytes) {
+        too_large = true;
+        return false;  // stops reading; the connection is closed after the reply
+      }
+      body.append(data, length);
+      return true;
+    });
+    ControlReply reply;
+    if (too_large) {
+      reply = JsonError(413, "body larger than " + std::to_string(kControlMaxBodyBytes) + " bytes");
+    } else {
+      Handle(ViewOf(req, body), &reply);
+    }
+    Send(reply, res);
+  };
+  server_->Get(".*", plain);
+  server_->Options(".*", plain);
+  server_->Post(".*", with_body);
+  server_->Put(".*", with_body);
+  server_->Patch(".*", with_body);
+  server_->Delete(".*", with_body);
   if (port == 0) {
     port_ = server_->bind_to_any_port(address);
     if (port_ < 0) return Error(Errc::kUnavailable, "control: cannot bind " + address + ":0");
@@ -53,14 +138,41 @@ Status ControlServer::Start(const std::string& address, int port) {
   return OkStatus();
 }
 
-ControlReply ControlServer::Post(ControlRequest::Kind kind, std::string body) {
+void ControlServer::Handle(const HttpRequestView& view, ControlReply* reply) {
+  try {
+    ParsedControlRequest parsed = ParseControlRequest(view, policy_);
+    if (auto* rejection = std::get_if<ControlRejection>(&parsed)) {
+      if (rejection->http_status == 401 || rejection->http_status == 403) {
+        spdlog::warn("control: refused {} {}: {}", EscapeForMessage(view.method), EscapeForMessage(view.path),
+                     rejection->message);
+      }
+      *reply = JsonError(rejection->http_status, rejection->message);
+      return;
+    }
+    ControlCommand& command = std::get<ControlCommand>(parsed);
+    if (const auto* preview = std::get_if<PreviewCommand>(&command)) {
+      *reply = Preview(*preview);
+    } else if (const auto* focus = std::get_if<FocusCommand>(&command)) {
+      *reply = Focus(*focus);
+    } else {
+      *reply = Post(std::move(command));
+    }
+  } catch (const std::exception& e) {
+    spdlog::error("control: {} {}: {}", EscapeForMessage(view.method), EscapeForMessage(view.path),
+                  EscapeForMessage(e.what(), 200));
+    *reply = JsonError(500, "internal error");
+  } catch (...) {
+    *reply = JsonError(500, "internal error");
+  }
+}
+
+ControlReply ControlServer::Post(ControlCommand command) {
   std::future<ControlReply> future;
   {
     std::lock_guard lock(mutex_);
-    if (stopped_) return {503, ErrorBody("node is stopping")};
+    if (stopped_) return JsonError(503, "node is stopping");
     ControlRequest request;
-    request.kind = kind;
-    request.body = std::move(body);
+    request.command = std::move(command);
     future = request.reply.get_future();
     queue_.push_back(std::move(request));
   }
@@ -68,13 +180,70 @@ ControlReply ControlServer::Post(ControlRequest::Kind kind, std::string body) {
   while (::write(request_fd_.get(), &one, sizeof(one)) < 0 && errno == EINTR) {
   }
   if (future.wait_for(kReplyTimeout) != std::future_status::ready) {
-    return {503, ErrorBody("node did not answer in time")};
+    return JsonError(503, "node did not answer in time");
   }
   try {
     return future.get();
   } catch (const std::future_error&) {
-    return {503, ErrorBody("node is stopping")};
+    return JsonError(503, "node is stopping");
   }
+}
+
+std::shared_ptr<const PreviewFrame> ControlServer::LatestFrame() {
+  const Nanos now = MonotonicNow();
+  frame_wanted_until_.store(now + kFrameWantedFor);
+  std::unique_lock lock(frame_mutex_);
+  // Nobody watched for a while: the loop publishes a fresh frame at its next one.
+  if (!frame_ || now - frame_published_.load() > kFrameWantedFor) {
+    frame_ready_.wait_for(lock, kFrameWait, [&] { return frame_ && frame_published_.load() >= now; });
+  }
+  return frame_;
+}
+
+ControlReply ControlServer::Preview(const PreviewCommand& command) {
+  const auto frame = LatestFrame();
+  if (!frame) return JsonError(503, "no frame from the camera yet");
+  if (command.png) {
+    std::vector<unsigned char> png;
+    if (!cv::imencode(".png", frame->image, png)) return JsonError(500, "PNG encoding failed");
+    return {200, nullptr, std::string(png.begin(), png.end()), "image/png"};
+  }
+  auto jpeg = EncodePreviewJpeg(*frame, command.width, command.overlay);
+  if (!jpeg.ok()) return JsonError(503, jpeg.error().message());
+  return {200, nullptr, std::string(jpeg->begin(), jpeg->end()), "image/jpeg"};
+}
+
+ControlReply ControlServer::Focus(const FocusCommand& command) {
+  const auto frame = LatestFrame();
+  if (!frame) return JsonError(503, "no frame from the camera yet");
+  const FocusFigures f = ComputeFocus(frame->image, command.tiles);
+  const double age_s = static_cast<double>(MonotonicNow() - frame->metadata.sensor_timestamp) / 1e9;
+  return {200,
+          {{"measure", "variance_of_laplacian"},
+           {"image_width", frame->image.cols},
+           {"image_height", frame->image.rows},
+           {"frame_sequence", frame->metadata.sequence},
+           {"frame_age_s", age_s},
+           {"focus", f.frame},
+           {"tiles", f.tiles},
+           {"tile_focus", f.tile_values},
+           {"saturated_fraction", frame->saturated_fraction},
+           {"mean_level", frame->mean_level}},
+          "",
+          ""};
+}
+
+bool ControlServer::WantsFrame(Nanos now) const {
+  return now < frame_wanted_until_.load() && now - frame_published_.load() >= kFramePublishPeriod;
+}
+
+void ControlServer::PublishFrame(std::shared_ptr<const PreviewFrame> frame, Nanos now) {
+  {
+    std::lock_guard lock(frame_mutex_);
+    frame_ = std::move(frame);
+    frame_published_.store(now);
+  }
+  frame_ready_.notify_all();
 }
 
 void ControlServer::TakeRequests(std::vector<ControlRequest>* out) {
@@ -93,7 +262,7 @@ void ControlServer::Stop() {
     std::lock_guard lock(mutex_);
     if (stopped_) return;
     stopped_ = true;
-    for (auto& request : queue_) request.reply.set_value({503, ErrorBody("node is stopping")});
+    for (auto& request : queue_) request.reply.set_value(JsonError(503, "node is stopping"));
     queue_.clear();
   }
   if (server_) server_->stop();

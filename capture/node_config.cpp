@@ -125,9 +125,13 @@ Status ParseSpool(const YamlNode& node, SpoolConfig* out) {
 }
 
 Status ParseControl(const YamlNode& node, ControlConfig* out) {
-  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"listen", "port_file"}));
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"listen", "port_file", "token_file"}));
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("listen", &out->listen));
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("port_file", &out->port_file));
+  CAMRIG_RETURN_IF_ERROR(node.GetOptional("token_file", &out->token_file));
+  if (!out->token_file.empty() && out->token_file[0] != '/') {
+    return node.ErrorAt("token_file", "expected an absolute path");
+  }
   const auto colon = out->listen.rfind(':');
   const std::string expected =
       "expected ADDRESS:PORT (e.g. 0.0.0.0:8470; port 0 = any free port), got '" + out->listen + "'";
@@ -248,7 +252,10 @@ nlohmann::json NodeConfigToJson(const NodeConfig& c) {
               {"capture", capture},
               {"storage", storage},
               {"spool", {{"path", c.spool.path}, {"limit_mb", c.spool.limit_mb}}},
-              {"control", {{"listen", c.control.listen}, {"port_file", c.control.port_file}}},
+              {"control",
+               {{"listen", c.control.listen},
+                {"port_file", c.control.port_file},
+                {"token_file", c.control.token_file}}},
               {"session", {{"default_name", c.session.default_name}}},
               {"log_level", c.log_level}};
 }

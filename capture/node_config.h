@@ -50,6 +50,7 @@ struct ControlConfig {
   std::string address = "0.0.0.0";  // from listen
   int port = 8470;                  // from listen; 0 = any free port (tests)
   std::string port_file;            // if set, the bound port is written here (atomically)
+  std::string token_file;  // the rig's shared token (mode 0600); unset = no changing request accepted
 };
 
 struct SessionConfig {

@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <spdlog/spdlog.h>
 #include <sys/signalfd.h>
+#include <sys/statvfs.h>
 #include <sys/timerfd.h>
 
 #include <cerrno>
@@ -149,6 +150,7 @@ Status NodeDaemon::Init() {
 
   if (Status s = sink_.Init(); !s.ok()) return std::move(s).error().WithContext("spool");
   const StorageState storage = sink_.CheckStorage();
+  RefreshStorageFree();
   if (!storage.path_exists) {
     return Error(Errc::kNotFound,
                  "storage.path " + config_.storage.path + " does not exist (mount point missing?)");
@@ -171,7 +173,16 @@ Status NodeDaemon::Init() {
   camera_ = std::move(*camera);
 
   CAMRIG_RETURN_IF_ERROR(writers_.Start());
-  if (Status s = control_.Start(config_.control.address, config_.control.port); !s.ok()) return s;
+  ControlPolicy policy;
+  if (!config_.control.token_file.empty()) {
+    auto token = LoadControlToken(config_.control.token_file);
+    if (!token.ok()) return std::move(token).error();
+    policy.token = std::move(*token);
+  } else {
+    spdlog::warn("control: no control.token_file: this node refuses every changing request (arm, stop)");
+  }
+  if (Status s = control_.Start(config_.control.address, config_.control.port, std::move(policy)); !s.ok())
+    return s;
   spdlog::info("control: listening on {}:{}", config_.control.address, control_.port());
   CAMRIG_RETURN_IF_ERROR(WritePortFile(control_.port()));
   CAMRIG_RETURN_IF_ERROR(OpenTimer());
@@ -258,7 +269,7 @@ void NodeDaemon::BeginDrain(const char* why) {
     if (Status s = camera_->Stop(); !s.ok()) spdlog::warn("camera stop: {}", s.error().message());
   }
   if (pending_arm_) {
-    pending_arm_->request.reply.set_value({503, nlohmann::json{{"error", "node is stopping"}}.dump()});
+    pending_arm_->request.reply.set_value({503, {{"error", "node is stopping"}}, "", ""});
     pending_arm_.reset();
   }
 }
@@ -268,7 +279,9 @@ Status NodeDaemon::ReadEdges() {
   if (Status s = edges_source_->ReadEvents(&edge_batch_); !s.ok()) {
     return std::move(s).error().WithContext("trigger input");
   }
+  const Nanos handled = MonotonicNow();
   for (const EdgeEvent& edge : edge_batch_) {
+    edge_latency_.Observe(handled - edge.timestamp);
     if (have_edge_sequence_ && edge.sequence > last_edge_sequence_ + 1) {
       const std::uint64_t missed = edge.sequence - last_edge_sequence_ - 1;
       counters_.missed_edges.fetch_add(missed);
@@ -290,6 +303,8 @@ Status NodeDaemon::ReadEdges() {
     if (outcome == FrameSelector::EdgeOutcome::kStarted) {
       counters_.triggers.fetch_add(1);
       pending_.try_emplace(selector_.triggers_started() - 1);
+      last_trigger_index_ = selector_.triggers_started() - 1;
+      last_trigger_realtime_ = edge.timestamp + (RealtimeNow() - MonotonicNow());
     } else if (outcome == FrameSelector::EdgeOutcome::kBounce) {
       counters_.locked_out.fetch_add(1);
     }
@@ -318,6 +333,10 @@ Status NodeDaemon::ReadFrames() {
     last_frame_timestamp_ = m.sensor_timestamp;
     ++frames_seen_;
     ring_.Put(frame);
+    if (const Nanos now = MonotonicNow(); control_.WantsFrame(now)) {
+      auto copy = std::make_shared<const PreviewFrame>(MakePreviewFrame(frame, kPreviewMaxWidth));
+      control_.PublishFrame(std::move(copy), now);
+    }
     selector_.OnFrame(m, &decisions_);
     HandleDecisions();
   }
@@ -429,6 +448,7 @@ void NodeDaemon::Housekeeping() {
       static_cast<std::uint64_t>(std::max<Nanos>(1, kStorageCheckPeriod / tick_period_));
   if (ticks_ % ticks_per_check == 0) {
     sink_.CheckStorage();
+    RefreshStorageFree();
     if (sink_.storage_available() && !sink_.spool_empty()) writers_.RequestDrain();
     if (sink_.drains_completed() != drains_seen_) {
       drains_seen_ = sink_.drains_completed();
@@ -448,55 +468,67 @@ void NodeDaemon::Housekeeping() {
   if (pending_arm_) {
     if (writers_.queue_depth() == 0 && !selector_.busy()) {
       StartSession(pending_arm_->session);
-      pending_arm_->request.reply.set_value({200, StatusJson().dump()});
+      pending_arm_->request.reply.set_value({200, StatusJson(), "", ""});
       pending_arm_.reset();
     } else if (now > pending_arm_->deadline) {
       pending_arm_->request.reply.set_value(
-          {409, nlohmann::json{{"error", "frames of the previous session are still being written"}}.dump()});
+          {409, {{"error", "frames of the previous session are still being written"}}, "", ""});
       pending_arm_.reset();
     }
   }
   notifier_.WatchdogPing();  // from the loop that does the work: a wedged loop stops the pings
 }
 
+void NodeDaemon::RefreshStorageFree() {
+  struct statvfs fs{};
+  storage_free_bytes_ = ::statvfs(config_.storage.path.c_str(), &fs) == 0
+                            ? static_cast<double>(fs.f_bavail) * static_cast<double>(fs.f_frsize)
+                            : -1.0;
+}
+
 void NodeDaemon::HandleControlRequests() {
   requests_.clear();
   control_.TakeRequests(&requests_);
   for (ControlRequest& request : requests_) {
-    if (request.kind == ControlRequest::Kind::kStatus) {
-      request.reply.set_value({200, StatusJson().dump()});
-      continue;
+    ControlReply reply;
+    if (std::holds_alternative<StatusCommand>(request.command)) {
+      reply = {200, StatusJson(), "", ""};
+    } else if (std::holds_alternative<MetricsCommand>(request.command)) {
+      reply = {200, nullptr, MetricsText(), "text/plain; version=0.0.4; charset=utf-8"};
+    } else if (const auto* arm = std::get_if<ArmSessionCommand>(&request.command)) {
+      reply = ArmSession(request, arm->session);
+    } else if (std::holds_alternative<StopSessionCommand>(request.command)) {
+      reply = StopSession(request);
+    } else {
+      reply = {500, {{"error", "command not handled by the loop"}}, "", ""};
     }
-    ControlReply reply = ArmSession(request);
     if (reply.http_status != 0) request.reply.set_value(std::move(reply));
   }
 }
 
-// Returns http_status 0 when the reply is deferred (frames of the old session are still queued).
-ControlReply NodeDaemon::ArmSession(ControlRequest& request) {
+// The name was validated on the HTTP thread (ParseControlRequest). Returns http_status 0 when the
+// reply is deferred (frames of the old session are still queued).
+ControlReply NodeDaemon::ArmSession(ControlRequest& request, const std::string& name) {
   const auto error = [](int code, const std::string& message) {
-    return ControlReply{code, nlohmann::json{{"error", message}}.dump()};
+    return ControlReply{code, {{"error", message}}, "", ""};
   };
-  std::string name;
-  try {
-    const auto body = nlohmann::json::parse(request.body);
-    if (!body.is_object() || !body.contains("session") || !body["session"].is_string()) {
-      return error(400, "expected a JSON body {\"session\": \"NAME\"}");
-    }
-    name = body["session"].get<std::string>();
-  } catch (const nlohmann::json::exception& e) {
-    return error(400, std::string("body is not JSON: ") + e.what());
-  }
-  if (Status s = CheckSessionName(name); !s.ok()) return error(400, s.error().message());
   if (state_ != State::kRunning) return error(503, "node is stopping");
   if (selector_.busy()) return error(409, "a trigger is in progress (burst, gate or a frame awaited)");
   if (pending_arm_) return error(409, "another session change is in progress");
   if (writers_.queue_depth() > 0) {
     pending_arm_ = PendingArm{std::move(request), name, MonotonicNow() + kArmWait};
-    return {0, ""};
+    return {0, nullptr, "", ""};
   }
   StartSession(name);
-  return {200, StatusJson().dump()};
+  return {200, StatusJson(), "", ""};
+}
+
+// Closes the session (final manifest, stopped: true); later frames go to the unarmed session.
+ControlReply NodeDaemon::StopSession(ControlRequest& request) {
+  auto name = DefaultSessionName(config_, RealtimeNow());
+  if (!name.ok()) return {500, {{"error", name.error().message()}}, "", ""};
+  if (*name == session_) return {409, {{"error", "no session is armed (already " + session_ + ")"}}, "", ""};
+  return ArmSession(request, *name);
 }
 
 void NodeDaemon::StartSession(const std::string& name) {
@@ -506,6 +538,8 @@ void NodeDaemon::StartSession(const std::string& name) {
   pending_.clear();
   ++session_generation_;
   session_ = name;
+  ++sessions_armed_;
+  last_trigger_index_.reset();
   session_started_realtime_ = RealtimeNow();
   // Continue after frames already in this folder (re-armed name, restarted daemon): never overwrite.
   next_frame_index_ = sink_.NextFrameIndex(session_, config_.camera_id);
@@ -565,8 +599,35 @@ nlohmann::json NodeDaemon::StatusJson() {
             {"frames", frames_seen_},
             {"frame_rate", frame_interval_ns_ > 0 ? 1e9 / frame_interval_ns_ : 0.0}}},
           {"budget", RigBudgetJson(budget_)},
+          {"storage_free_bytes", storage_free_bytes_ >= 0 ? nlohmann::json(storage_free_bytes_) : nullptr},
+          {"last_trigger", last_trigger_index_
+                               ? nlohmann::json{{"index", *last_trigger_index_},
+                                                {"edge_realtime_ns", last_trigger_realtime_}}
+                               : nlohmann::json(nullptr)},
+          {"edge_latency", {{"count", edge_latency_.count()}, {"max_s", edge_latency_.max_seconds()}}},
           {"uptime_s", static_cast<double>(MonotonicNow() - started_) / 1e9},
           {"version", CamrigVersion()}};
+}
+
+std::string NodeDaemon::MetricsText() {
+  const StorageState storage = sink_.storage_state();
+  const SpoolState spool = sink_.spool_state();
+  NodeMetrics m;
+  m.camera_id = config_.camera_id;
+  m.session = session_;
+  m.counters = counters_.Snapshot();
+  m.sessions_armed = sessions_armed_;
+  m.frames_seen = frames_seen_;
+  m.frame_rate = frame_interval_ns_ > 0 ? 1e9 / frame_interval_ns_ : 0.0;
+  m.queue_depth = writers_.queue_depth();
+  m.spool_files = spool.files;
+  m.spool_bytes = spool.bytes;
+  m.storage_marker = storage.marker_present;
+  m.storage_writable = storage.writable;
+  m.storage_free_bytes = storage_free_bytes_;
+  m.uptime_seconds = static_cast<double>(MonotonicNow() - started_) / 1e9;
+  m.edge_latency = &edge_latency_;
+  return RenderPrometheus(m);
 }
 
 std::string NodeDaemon::StatusLine() const {

@@ -23,6 +23,7 @@
 #include "capture/frame_sink.h"
 #include "capture/node_config.h"
 #include "capture/rig_budget.h"
+#include "capture/node_metrics.h"
 #include "capture/writer_pool.h"
 #include "common/service_notify.h"
 #include "common/status.h"
@@ -84,6 +85,7 @@ class NodeDaemon {
   Status ReadEdges();
   Status ReadFrames();
   void Housekeeping();
+  void RefreshStorageFree();
   void HandleControlRequests();
   void HandleCompletions();
   void HandleDecisions();
@@ -94,7 +96,9 @@ class NodeDaemon {
   void StartSession(const std::string& name);
   void SubmitManifest(bool stopped);
   nlohmann::json StatusJson();
-  ControlReply ArmSession(ControlRequest& request);
+  std::string MetricsText();
+  ControlReply ArmSession(ControlRequest& request, const std::string& name);
+  ControlReply StopSession(ControlRequest& request);
   std::string StatusLine() const;
 
   NodeConfig config_;
@@ -123,6 +127,9 @@ class NodeDaemon {
   std::uint64_t capture_order_ = 0;
   std::map<std::uint64_t, PendingTrigger> pending_;
   std::optional<PendingArm> pending_arm_;
+  std::uint64_t sessions_armed_ = 0;
+  std::optional<std::uint64_t> last_trigger_index_;
+  Nanos last_trigger_realtime_ = 0;
 
   // Loop bookkeeping.
   bool ready_sent_ = false;
@@ -136,6 +143,8 @@ class NodeDaemon {
   double frame_interval_ns_ = 0;  // smoothed
   std::uint64_t ticks_ = 0;
   std::uint64_t drains_seen_ = 0;
+  double storage_free_bytes_ = -1;  // statvfs on the storage check; < 0 unknown
+  LatencyHistogram edge_latency_;
   CounterValues last_logged_;
   std::vector<EdgeEvent> edge_batch_;
   std::vector<Frame> frame_batch_;

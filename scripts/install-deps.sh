@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   zlib1g-dev libtiff-dev pngcheck python3-pil python3-numpy
   systemd iproute2 util-linux procps shellcheck poppler-utils
+  python3-prometheus-client
 )
 if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206

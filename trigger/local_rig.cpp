@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <sys/prctl.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -47,8 +48,32 @@ std::string RigYaml(const LocalRigPaths& paths, const std::vector<RigNode>& node
   }
   y << "output:\n  backend: fake\n  bus_path: " << paths.bus.string() << "\n  line: " << kLocalTriggerLine
     << "\n"
-    << "storage:\n  path: " << paths.storage.string() << "\n";
+    << "storage:\n  path: " << paths.storage.string() << "\n"
+    << "token_file: " << paths.TokenFile().string() << "\n";
   return y.str();
+}
+
+// A fresh random token for this rig's run, readable by us only.
+Status WriteLocalToken(const fs::path& path) {
+  unsigned char bytes[16];
+  const int fd = ::open("/dev/urandom", O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return SystemError("/dev/urandom", errno);
+  const ssize_t n = ::read(fd, bytes, sizeof bytes);
+  ::close(fd);
+  if (n != static_cast<ssize_t>(sizeof bytes)) return Error(Errc::kIo, "/dev/urandom: short read");
+  std::string token;
+  char hex[3];
+  for (const unsigned char b : bytes) {
+    std::snprintf(hex, sizeof hex, "%02x", b);
+    token += hex;
+  }
+  const int out = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  if (out < 0) return SystemError("creating " + path.string(), errno);
+  const std::string line = token + "\n";
+  const bool ok = ::write(out, line.data(), line.size()) == static_cast<ssize_t>(line.size());
+  ::fchmod(out, 0600);
+  ::close(out);
+  return ok ? OkStatus() : SystemError("writing " + path.string(), errno);
 }
 
 // Refuses a non-empty directory that is not ours; clears our own folders from an earlier run.
@@ -164,6 +189,7 @@ std::string LocalRig::NodeConfigYaml(std::size_t index) const {
     << "control:\n"
     << "  listen: 127.0.0.1:0\n"
     << "  port_file: " << paths_.PortFile(camera.camera_id).string() << "\n"
+    << "  token_file: " << paths_.TokenFile().string() << "\n"
     << "log_level: " << options_.log_level << "\n";
   return y.str();
 }
@@ -177,6 +203,8 @@ Status LocalRig::Prepare() {
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
   CAMRIG_ASSIGN_OR_RETURN(node_binary_,
                           FindNodeBinary(options_.node_binary, ec ? std::string() : self.string()));
+  CAMRIG_RETURN_IF_ERROR(WriteLocalToken(paths_.TokenFile()));
+  rig_.token_file = paths_.TokenFile().string();
   for (std::size_t i = 0; i < cameras_.size(); ++i) {
     const std::string& camera_id = cameras_[i].camera_id;
     CAMRIG_RETURN_IF_ERROR(MakeDirectories(paths_.Spool(camera_id).string()));

@@ -52,6 +52,7 @@ struct LocalRigPaths {
   std::filesystem::path Log(const std::string& cam) const { return logs / (cam + ".log"); }
   std::filesystem::path PortFile(const std::string& cam) const { return run / (cam + ".port"); }
   std::filesystem::path Spool(const std::string& cam) const { return spool / cam; }
+  std::filesystem::path TokenFile() const { return run / "token"; }
 };
 
 // The plane the cameras see: 300 x 200 mm of speckle.

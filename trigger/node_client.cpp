@@ -66,10 +66,19 @@ Expected<NodeReply> GetNodeStatus(const std::string& base_url, int timeout_ms) {
                     [](httplib::Client& client) { return client.Get("/status"); });
 }
 
-Expected<NodeReply> PostNodeSession(const std::string& base_url, const std::string& session, int timeout_ms) {
-  const std::string body = json{{"session", session}}.dump();
+Expected<NodeReply> PostNodeSession(const std::string& base_url, const std::string& session,
+                                    const std::string& token, int timeout_ms) {
+  const std::string body = json{{"session", session}}.dump(-1, ' ', false, json::error_handler_t::replace);
   return WithClient(base_url, timeout_ms, "POST " + base_url + "/session", [&](httplib::Client& client) {
+    if (!token.empty()) client.set_bearer_token_auth(token.c_str());
     return client.Post("/session", body, "application/json");
+  });
+}
+
+Expected<NodeReply> PostNodeStop(const std::string& base_url, const std::string& token, int timeout_ms) {
+  return WithClient(base_url, timeout_ms, "POST " + base_url + "/session/stop", [&](httplib::Client& client) {
+    if (!token.empty()) client.set_bearer_token_auth(token.c_str());
+    return client.Post("/session/stop", "{}", "application/json");
   });
 }
 
@@ -138,13 +147,22 @@ std::string FormatStatusTable(const std::vector<NodeStatusRow>& rows) {
   return out.str();
 }
 
-std::vector<ArmResult> ArmRig(const RigConfig& rig, const std::string& session) {
+namespace {
+
+std::vector<ArmResult> ChangeRig(const RigConfig& rig, const std::string& session) {
+  std::vector<ArmResult> results;
+  Expected<std::string> token = LoadRigToken(rig);
+  if (!token.ok()) {
+    for (const RigNode& node : rig.nodes) results.push_back({node, false, token.error().message()});
+    return results;
+  }
   std::vector<std::future<Expected<NodeReply>>> pending;
   for (const RigNode& node : rig.nodes) {
-    pending.push_back(
-        std::async(std::launch::async, PostNodeSession, node.control, session, rig.http_timeout_ms));
+    pending.push_back(std::async(std::launch::async, [&, control = node.control] {
+      return session.empty() ? PostNodeStop(control, *token, rig.http_timeout_ms)
+                             : PostNodeSession(control, session, *token, rig.http_timeout_ms);
+    }));
   }
-  std::vector<ArmResult> results;
   for (std::size_t i = 0; i < rig.nodes.size(); ++i) {
     ArmResult result;
     result.node = rig.nodes[i];
@@ -155,15 +173,31 @@ std::vector<ArmResult> ArmRig(const RigConfig& rig, const std::string& session) 
       const json& body = reply->body;
       const std::string detail = body.contains("error") && body["error"].is_string()
                                      ? body["error"].get<std::string>()
-                                     : body.dump();
+                                     : body.dump(-1, ' ', false, json::error_handler_t::replace);
       result.message = "HTTP " + std::to_string(reply->http_status) + ": " + detail;
+      if (reply->http_status == 401 || reply->http_status == 403) {
+        result.message += rig.token_file.empty() ? " (the rig file has no token_file)"
+                                                 : " (check token_file " + rig.token_file + ")";
+      }
     } else {
       result.ok = true;
-      result.message = "armed, state " + JsonString(reply->body, json::json_pointer("/state"));
+      result.message = (session.empty() ? "stopped, now " : "armed, ") + std::string("session ") +
+                       JsonString(reply->body, json::json_pointer("/session")) + ", state " +
+                       JsonString(reply->body, json::json_pointer("/state"));
     }
     results.push_back(std::move(result));
   }
   return results;
+}
+
+}  // namespace
+
+std::vector<ArmResult> ArmRig(const RigConfig& rig, const std::string& session) {
+  return ChangeRig(rig, session);
+}
+
+std::vector<ArmResult> StopRig(const RigConfig& rig) {
+  return ChangeRig(rig, "");
 }
 
 }  // namespace camrig

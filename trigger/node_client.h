@@ -18,7 +18,10 @@ struct NodeReply {
 
 // `base_url` is http://HOST:PORT. Connection failures are Errc::kUnavailable, non-JSON replies kParse.
 Expected<NodeReply> GetNodeStatus(const std::string& base_url, int timeout_ms);
-Expected<NodeReply> PostNodeSession(const std::string& base_url, const std::string& session, int timeout_ms);
+// `token`: the rig's shared token (sent as Authorization: Bearer); "" sends none.
+Expected<NodeReply> PostNodeSession(const std::string& base_url, const std::string& session,
+                                    const std::string& token, int timeout_ms);
+Expected<NodeReply> PostNodeStop(const std::string& base_url, const std::string& token, int timeout_ms);
 
 // One row of `camrig status`.
 struct NodeStatusRow {
@@ -37,6 +40,8 @@ struct ArmResult {
   bool ok = false;
   std::string message;
 };
+// Arms (or, with an empty session, stops) every node in parallel, with the rig's token.
 std::vector<ArmResult> ArmRig(const RigConfig& rig, const std::string& session);
+std::vector<ArmResult> StopRig(const RigConfig& rig);
 
 }  // namespace camrig

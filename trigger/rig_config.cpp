@@ -1,6 +1,9 @@
 #include "trigger/rig_config.h"
 
+#include <filesystem>
 #include <set>
+
+#include "capture/control_server.h"
 
 #include "capture/name_template.h"
 
@@ -57,7 +60,11 @@ Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
   config.file = root.file();
   if (!root.IsMap()) return root.ErrorAt("", "expected a mapping (nodes, output, storage, ...)");
   CAMRIG_RETURN_IF_ERROR(
-      root.CheckKnownKeys({"name", "nodes", "output", "storage", "trigger", "verify", "http"}));
+      root.CheckKnownKeys({"name", "nodes", "output", "storage", "trigger", "verify", "http", "token_file"}));
+  CAMRIG_RETURN_IF_ERROR(root.GetOptional("token_file", &config.token_file));
+  if (!config.token_file.empty() && config.token_file[0] != '/') {
+    config.token_file = (std::filesystem::path(config.file).parent_path() / config.token_file).string();
+  }
   CAMRIG_RETURN_IF_ERROR(root.GetOptional("name", &config.name));
 
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode nodes, root.Child("nodes"));
@@ -95,6 +102,13 @@ Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
     CAMRIG_RETURN_IF_ERROR(http->GetInRange("timeout_ms", 10, 60'000, &config.http_timeout_ms, false));
   }
   return config;
+}
+
+Expected<std::string> LoadRigToken(const RigConfig& rig) {
+  if (rig.token_file.empty()) return std::string();
+  auto token = LoadControlToken(rig.token_file);
+  if (!token.ok()) return std::move(token).error().WithContext(rig.file + ": token_file");
+  return token;
 }
 
 Expected<RigConfig> ParseRigConfig(const std::string& text, const std::string& name) {

@@ -48,7 +48,13 @@ struct RigConfig {
   TriggerDefaults trigger;
   VerifyTolerances verify;
   int http_timeout_ms = 1500;
+  // The rig's shared token for changing requests (arm, stop, fire); absolute, or relative to the
+  // rig file. Empty: requests go without a token and nodes refuse them.
+  std::string token_file;
 };
+
+// The token from rig.token_file (mode 0600 enforced); "" when none is configured.
+Expected<std::string> LoadRigToken(const RigConfig& rig);
 
 Expected<RigConfig> LoadRigConfig(const std::string& path);
 // For tests and tools: parses YAML text; `name` stands in for the file in messages.

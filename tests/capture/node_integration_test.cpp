@@ -1,7 +1,10 @@
 // Real camrig-node processes on a fake GPIO bus with synthetic cameras: the test drives the trigger
 // line itself (it knows every edge's time) and checks every frame, sidecar and counter on disk.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -28,6 +31,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 const std::string kNodeBinary = CAMRIG_BINARY_DIR "/capture/camrig-node";
+const std::string kToken = "it-token-0123456789abcdef";
 constexpr double kFrameRate = 20.0;  // 50 ms frames
 constexpr Nanos kFramePeriod = kNanosPerSecond / 20;
 
@@ -46,6 +50,9 @@ class NodeProcess {
     config_ = root + "/" + id_ + ".yaml";
     log_ = root + "/" + id_ + ".log";
     port_file_ = root + "/" + id_ + ".port";
+    const std::string token_file = root + "/" + id_ + ".token";
+    std::ofstream(token_file) << kToken << "\n";
+    fs::permissions(token_file, fs::perms::owner_read | fs::perms::owner_write);
     std::ofstream(config_) << "camera_id: " << id_ << "\n"
                            << "host: host-" << id_ << "\n"
                            << "camera:\n  backend: synthetic\n  width: 320\n  height: 240\n"
@@ -56,7 +63,8 @@ class NodeProcess {
                            << "\n  max_frame_wait_ms: 1000\n  queue_frames: 64\n"
                            << "storage:\n  path: " << root << "/storage\n  format: png\n"
                            << "spool:\n  path: " << root << "/spool-" << id_ << "\n  limit_mb: 64\n"
-                           << "control:\n  listen: 127.0.0.1:0\n  port_file: " << port_file_ << "\n";
+                           << "control:\n  listen: 127.0.0.1:0\n  port_file: " << port_file_ << "\n"
+                           << "  token_file: " << token_file << "\n";
   }
   ~NodeProcess() {
     if (pid_ > 0) {
@@ -66,6 +74,7 @@ class NodeProcess {
   }
 
   const std::string& config() const { return config_; }
+  int port() const { return port_; }
 
   void Start() {
     posix_spawn_file_actions_t actions;
@@ -111,6 +120,7 @@ class NodeProcess {
   std::pair<int, json> Arm(const std::string& body) {
     httplib::Client client("127.0.0.1", port_);
     client.set_read_timeout(6, 0);
+    client.set_bearer_token_auth(kToken.c_str());
     auto res = client.Post("/session", body, "application/json");
     if (!res) return {0, nullptr};
     return {res->status, json::parse(res->body, nullptr, false)};
@@ -542,6 +552,140 @@ TEST_F(NodeIntegrationTest, MissingStoragePathIsARuntimeErrorNamingIt) {
   const RunResult r = RunNode({"--config", node.config()}, root_ + "/out.txt");
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find(root_ + "/storage"), std::string::npos) << r.output;
+}
+
+// Issue 7 item 5: hostile requests are refused without touching the session, and a 1,000-connection
+// flood held open during a trigger train costs no edge its frame.
+TEST_F(NodeIntegrationTest, HostileRequestsAndAConnectionFloodDoNotHurtCapture) {
+  SetMarker();
+  NodeProcess cam0(root_, bus_, {});
+  cam0.Start();
+  ASSERT_TRUE(cam0.WaitReady());
+  WaitSubscribers(1);
+  ASSERT_EQ(cam0.Arm(R"({"session": "flood"})").first, 200);
+
+  httplib::Client client("127.0.0.1", cam0.port());
+  client.set_read_timeout(6, 0);
+  const httplib::Headers auth = {{"Authorization", "Bearer " + kToken}};
+  for (const std::string& body : {std::string("{\"session\": \"zq9\xc3\xa9\"}"),
+                                 std::string("{\"session\": \"a\xe2\x80\x8f" "b\"}"),
+                                 std::string("{\"session\": \"c\xf0\x9f\x93\xb7\"}"),
+                                 std::string("{\"session\": \"a\xff\xfe\"}")}) {
+    auto res = client.Post("/session", auth, body, "application/json");
+    ASSERT_TRUE(res) << "node gone after a hostile name";
+    EXPECT_EQ(res->status, 400);
+  }
+  auto res = client.Post("/session", auth, R"({"session": ")" + std::string(10 << 20, 'a') + "\"}",
+                         "application/json");
+  if (res) {
+    EXPECT_TRUE(res->status == 413 || res->status == 400) << res->status;  // httplib: 400 or 413
+  }
+  res = client.Post("/session", auth, R"({"session": "plain"})", "text/plain");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 415);
+  res = client.Post("/session", R"({"session": "notoken"})", "application/json");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 401);
+  res = client.Post("/session", {{"Authorization", "Bearer not-the-token-at-all"}}, R"({"session": "x"})",
+                    "application/json");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 403);
+  EXPECT_EQ(cam0.Status()["session"], "flood");
+
+  // The flood: 1,000 loopback connections, every other one sending an unauthenticated arm, held open
+  // for the whole train of 30 triggers at 10 Hz, then closed.
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(cam0.port()));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  std::vector<int> socks;
+  const std::string arm =
+      "POST /session HTTP/1.1\r\nHost: x\r\nContent-Type: text/plain\r\nContent-Length: 20\r\n\r\n"
+      "{\"session\":\"evil\"}";
+  for (int i = 0; i < 1000; ++i) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    ASSERT_GE(fd, 0);
+    (void)::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr);
+    socks.push_back(fd);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  for (std::size_t i = 0; i < socks.size(); i += 2) (void)::send(socks[i], arm.data(), arm.size(), MSG_NOSIGNAL);
+  auto line = OpenTrigger();
+  ASSERT_NE(line, nullptr);
+  constexpr int kTriggers = 30;
+  for (int i = 0; i < kTriggers; ++i) {
+    const Nanos t = Pulse(*line);
+    SleepUntil(t + 100 * kNanosPerMilli);
+  }
+  for (const int fd : socks) ::close(fd);
+
+  const json s = cam0.WaitStatus([&](const json& st) {
+    return st["counters"]["saved"] == kTriggers && st["queue_depth"] == 0 && st["state"] == "idle";
+  });
+  EXPECT_EQ(s["session"], "flood");
+  EXPECT_EQ(s["counters"]["triggers"], kTriggers);
+  EXPECT_EQ(s["counters"]["failed_triggers"], 0);
+  EXPECT_EQ(s["counters"]["dropped"], 0);
+  // Loose: the loop handled every edge well inside a frame period although the HTTP side was flooded.
+  const double max_latency = s["edge_latency"]["max_s"].get<double>();
+  std::cout << "flood: " << kTriggers << " triggers, " << s["counters"]["saved"] << " saved, max edge handling "
+            << "latency " << max_latency * 1e3 << " ms over " << s["edge_latency"]["count"] << " edges\n";
+  EXPECT_LT(max_latency, 0.05);
+  EXPECT_EQ(ReadFrames(root_ + "/storage/flood/cam0", kTriggers).size(), static_cast<std::size_t>(kTriggers));
+  EXPECT_FALSE(fs::exists(root_ + "/storage/evil"));
+  EXPECT_EQ(cam0.Terminate(), 0) << cam0.Log();
+}
+
+TEST_F(NodeIntegrationTest, StopClosesTheSessionAndLaterFramesGoUnarmed) {
+  SetMarker();
+  NodeProcess cam0(root_, bus_, {});
+  cam0.Start();
+  ASSERT_TRUE(cam0.WaitReady());
+  WaitSubscribers(1);
+  ASSERT_EQ(cam0.Arm(R"({"session": "exp-1"})").first, 200);
+  auto line = OpenTrigger();
+  ASSERT_NE(line, nullptr);
+  Pulse(*line);
+  cam0.WaitStatus([](const json& st) { return st["counters"]["saved"] == 1 && st["queue_depth"] == 0; });
+  httplib::Client client("127.0.0.1", cam0.port());
+  client.set_read_timeout(6, 0);
+  client.set_bearer_token_auth(kToken.c_str());
+  auto res = client.Post("/session/stop", "", "application/json");
+  ASSERT_TRUE(res);
+  ASSERT_EQ(res->status, 200) << res->body;
+  const json after = json::parse(res->body);
+  const std::string unarmed = after["session"];
+  EXPECT_EQ(unarmed.rfind("unarmed-", 0), 0u) << unarmed;
+  res = client.Post("/session/stop", "", "application/json");
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->status, 409) << "nothing armed any more";
+  // The writers write the final manifest after the reply.
+  json manifest;
+  for (int i = 0; i < 100 && !(manifest.is_object() && manifest.value("stopped", false)); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    manifest = ReadJsonFile(root_ + "/storage/exp-1/cam0/manifest.json");
+  }
+  EXPECT_EQ(manifest["stopped"], true);
+  EXPECT_EQ(manifest["frames_saved"], 1);
+  Pulse(*line);
+  const json s = cam0.WaitStatus([](const json& st) { return st["counters"]["saved"] == 1; });
+  EXPECT_EQ(s["last_trigger"]["index"], 0);
+  EXPECT_GT(s["storage_free_bytes"].get<double>(), 0.0);
+  EXPECT_EQ(ReadFrames(root_ + "/storage/exp-1/cam0", 1).size(), 1u) << "the experiment keeps its one frame";
+  EXPECT_EQ(ReadFrames(root_ + "/storage/" + unarmed + "/cam0", 1).size(), 1u);
+
+  auto metrics = client.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_EQ(metrics->status, 200);
+  EXPECT_NE(metrics->body.find("camrig_triggers_total{camera=\"cam0\"} 1"), std::string::npos) << metrics->body;
+  auto preview = client.Get("/preview.jpg?width=160");
+  ASSERT_TRUE(preview);
+  ASSERT_EQ(preview->status, 200) << preview->body;
+  const cv::Mat jpeg =
+      cv::imdecode(std::vector<unsigned char>(preview->body.begin(), preview->body.end()), cv::IMREAD_GRAYSCALE);
+  EXPECT_EQ(jpeg.cols, 160);
+  EXPECT_EQ(jpeg.rows, 120);
+  EXPECT_EQ(cam0.Terminate(), 0) << cam0.Log();
 }
 
 }  // namespace

@@ -1,0 +1,71 @@
+// The node control API's request rules (docs/control-api.md), as one pure function: an HTTP request
+// in, a validated typed command or a 4xx reply out. The HTTP thread calls it before anything reaches
+// the capture loop, so the loop only ever sees commands whose names and values are already safe.
+// Pure and allocation-bounded, so it can be fuzzed directly (tests/fault).
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <variant>
+#include <vector>
+
+namespace camrig {
+
+// Upper bounds for what a request may carry (the server enforces the same body bound while reading).
+inline constexpr std::size_t kControlMaxBodyBytes = 4096;
+inline constexpr int kPreviewMaxWidth = 1920;
+inline constexpr int kPreviewDefaultWidth = 640;
+inline constexpr int kFocusMaxTiles = 16;
+
+struct HttpRequestView {
+  std::string_view method;
+  std::string_view path;                                     // without the query string
+  std::vector<std::pair<std::string, std::string>> params;   // query parameters, decoded
+  std::vector<std::pair<std::string, std::string>> headers;  // names in any case
+  std::string_view body;
+};
+
+struct ControlPolicy {
+  // The rig's shared token; empty = this node accepts no changing requests at all.
+  std::string token;
+};
+
+struct StatusCommand {};
+struct MetricsCommand {};
+struct PreviewCommand {
+  int width = kPreviewDefaultWidth;
+  bool overlay = false;  // mark clipped (saturated) pixels and print exposure figures
+  bool png = false;      // GET /snapshot.png: the whole preview copy, lossless
+};
+struct FocusCommand {
+  int tiles = 4;  // the frame is split into tiles x tiles regions
+};
+struct ArmSessionCommand {
+  std::string session;  // passed CheckSessionName
+};
+struct StopSessionCommand {};
+
+using ControlCommand = std::variant<StatusCommand, MetricsCommand, PreviewCommand, FocusCommand,
+                                    ArmSessionCommand, StopSessionCommand>;
+
+struct ControlRejection {
+  int http_status = 400;
+  std::string message;  // printable ASCII only (bytes from the request are escaped)
+};
+
+using ParsedControlRequest = std::variant<ControlCommand, ControlRejection>;
+
+ParsedControlRequest ParseControlRequest(const HttpRequestView& request, const ControlPolicy& policy);
+
+// True for requests that change state (they need the token and a JSON body).
+bool IsChangingCommand(const ControlCommand& command);
+
+// Constant-time equality (time depends only on the lengths), for the token.
+bool ConstantTimeEquals(std::string_view a, std::string_view b);
+
+// `text` with every byte outside printable ASCII as \xNN, cut to `max` bytes: safe in logs and JSON.
+std::string EscapeForMessage(std::string_view text, std::size_t max = 80);
+
+}  // namespace camrig

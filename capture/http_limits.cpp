@@ -1,0 +1,82 @@
+#include "capture/http_limits.h"
+
+#include <httplib.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace camrig {
+namespace {
+
+// httplib's pool queues every accepted connection without bound; this one has a fixed number of
+// workers and a short queue, and beyond it blocks the accept thread, so open connections (and file
+// descriptors, which the writers need too) stay bounded while the kernel's backlog sheds the rest.
+class BoundedTaskQueue : public httplib::TaskQueue {
+ public:
+  BoundedTaskQueue(int threads, int max_queued) : max_queued_(static_cast<std::size_t>(max_queued)) {
+    for (int i = 0; i < threads; ++i) workers_.emplace_back([this] { Work(); });
+  }
+  ~BoundedTaskQueue() override { shutdown(); }
+
+  void enqueue(std::function<void()> fn) override {
+    std::unique_lock lock(mutex_);
+    space_.wait(lock, [this] { return tasks_.size() < max_queued_ || shutdown_; });
+    tasks_.push_back(std::move(fn));
+    work_.notify_one();
+  }
+
+  void shutdown() override {
+    {
+      std::lock_guard lock(mutex_);
+      if (shutdown_ && workers_.empty()) return;
+      shutdown_ = true;
+    }
+    work_.notify_all();
+    space_.notify_all();
+    for (auto& t : workers_) t.join();
+    workers_.clear();
+  }
+
+ private:
+  void Work() {
+    for (;;) {
+      std::function<void()> fn;
+      {
+        std::unique_lock lock(mutex_);
+        work_.wait(lock, [this] { return !tasks_.empty() || shutdown_; });
+        if (tasks_.empty()) return;  // shut down and drained: queued sockets are still closed by fn
+        fn = std::move(tasks_.front());
+        tasks_.pop_front();
+        space_.notify_one();
+      }
+      fn();
+    }
+  }
+
+  const std::size_t max_queued_;
+  std::mutex mutex_;
+  std::condition_variable work_, space_;
+  std::deque<std::function<void()>> tasks_;
+  std::vector<std::thread> workers_;
+  bool shutdown_ = false;
+};
+
+}  // namespace
+
+void ApplyHttpLimits(httplib::Server& server, const HttpLimits& limits) {
+  server.new_task_queue = [limits] {
+    return new BoundedTaskQueue(limits.worker_threads, limits.queued_connections);
+  };
+  server.set_payload_max_length(limits.max_body_bytes);
+  server.set_read_timeout(limits.read_timeout_ms / 1000, (limits.read_timeout_ms % 1000) * 1000);
+  server.set_write_timeout(limits.write_timeout_ms / 1000, (limits.write_timeout_ms % 1000) * 1000);
+  server.set_keep_alive_timeout(std::max(1, limits.read_timeout_ms / 1000));
+  server.set_keep_alive_max_count(static_cast<std::size_t>(limits.keep_alive_requests));
+}
+
+}  // namespace camrig
