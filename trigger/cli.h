@@ -12,6 +12,7 @@ void AddTriggerCommand(CLI::App& app, int& exit_code);  // cli_trigger.cpp
 void AddVerifyCommand(CLI::App& app, int& exit_code);   // cli_verify.cpp
 void AddStatusCommand(CLI::App& app, int& exit_code);   // cli_nodes.cpp
 void AddArmCommand(CLI::App& app, int& exit_code);      // cli_nodes.cpp
+void AddStopCommand(CLI::App& app, int& exit_code);     // cli_nodes.cpp
 void AddDemoCommand(CLI::App& app, int& exit_code);     // cli_demo.cpp
 
 // --rig's default: $CAMRIG_RIG, else /etc/camrig/rig.yaml.

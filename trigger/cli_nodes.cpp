@@ -71,12 +71,42 @@ int RunArm(const NodeFlags& flags) {
   return 0;
 }
 
+int RunStop(const NodeFlags& flags) {
+  Expected<RigConfig> rig = LoadRigConfig(flags.rig);
+  if (!rig.ok()) {
+    std::cerr << "camrig stop: " << rig.error().message() << "\n";
+    return 2;
+  }
+  int failed = 0;
+  for (const ArmResult& result : StopRig(*rig)) {
+    std::cout << result.node.name << " (" << result.node.camera_id << "): " << (result.ok ? "" : "FAILED: ")
+              << result.message << "\n";
+    failed += result.ok ? 0 : 1;
+  }
+  if (failed > 0) {
+    std::cout << failed << " of " << rig->nodes.size() << " nodes did not stop their session\n";
+    return 1;
+  }
+  std::cout << "session stopped on " << rig->nodes.size() << " nodes (later frames go to the unarmed session)\n";
+  return 0;
+}
+
 }  // namespace
+
+void AddStopCommand(CLI::App& app, int& exit_code) {
+  auto flags = std::make_shared<NodeFlags>();
+  CLI::App* command = app.add_subcommand(
+      "stop", "Close the session on every node (final manifest; later frames go to the unarmed session)");
+  command->add_option("--rig", flags->rig, "Rig config ($CAMRIG_RIG, else /etc/camrig/rig.yaml)")
+      ->capture_default_str();
+  command->callback([flags, &exit_code] { exit_code = RunStop(*flags); });
+}
 
 void AddStatusCommand(CLI::App& app, int& exit_code) {
   auto flags = std::make_shared<NodeFlags>();
   CLI::App* command = app.add_subcommand("status", "Show every node's state, storage and counters");
-  command->add_option("--rig", flags->rig, "Rig config")->capture_default_str();
+  command->add_option("--rig", flags->rig, "Rig config ($CAMRIG_RIG, else /etc/camrig/rig.yaml)")
+      ->capture_default_str();
   command->add_flag("--json", flags->json, "As JSON");
   command->callback([flags, &exit_code] { exit_code = RunStatus(*flags); });
 }
@@ -85,7 +115,8 @@ void AddArmCommand(CLI::App& app, int& exit_code) {
   auto flags = std::make_shared<NodeFlags>();
   CLI::App* command = app.add_subcommand("arm", "Start a session on every node (counters restart at 0)");
   command->add_option("session", flags->session, "Session name")->required();
-  command->add_option("--rig", flags->rig, "Rig config")->capture_default_str();
+  command->add_option("--rig", flags->rig, "Rig config ($CAMRIG_RIG, else /etc/camrig/rig.yaml)")
+      ->capture_default_str();
   command->callback([flags, &exit_code] { exit_code = RunArm(*flags); });
 }
 

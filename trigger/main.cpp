@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   camrig::trigger::AddTriggerCommand(app, exit_code);
   camrig::trigger::AddArmCommand(app, exit_code);
+  camrig::trigger::AddStopCommand(app, exit_code);
   camrig::trigger::AddStatusCommand(app, exit_code);
   camrig::trigger::AddVerifyCommand(app, exit_code);
   camrig::trigger::AddDemoCommand(app, exit_code);

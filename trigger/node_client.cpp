@@ -1,6 +1,7 @@
 #include "trigger/node_client.h"
 
 #include <httplib.h>
+#include <netdb.h>
 
 #include <cstdio>
 #include <future>
@@ -19,8 +20,27 @@ void SetTimeouts(httplib::Client& client, int timeout_ms) {
   client.set_write_timeout(sec, usec);
 }
 
-Expected<NodeReply> ToReply(const std::string& what, const httplib::Result& result) {
-  if (!result) return Error(Errc::kUnavailable, what + ": " + httplib::to_string(result.error()));
+// Why a connection failed, in the operator's words, with what to check.
+std::string DescribeFailure(const std::string& base_url, httplib::Error error) {
+  std::string host = base_url.substr(base_url.find("://") == std::string::npos ? 0 : base_url.find("://") + 3);
+  host = host.substr(0, host.rfind(':'));
+  if (error == httplib::Error::Connection) {
+    addrinfo* found = nullptr;
+    if (::getaddrinfo(host.c_str(), nullptr, nullptr, &found) != 0) {
+      return "DNS: cannot resolve " + host + " (check the name in the rig file, /etc/hosts)";
+    }
+    ::freeaddrinfo(found);
+    return "refused or unreachable (is camrig-node running there? systemctl status camrig-node; port right?)";
+  }
+  if (error == httplib::Error::ConnectionTimeout) {
+    return "timeout connecting (host down, cable, or firewall?)";
+  }
+  if (error == httplib::Error::Read) return "no reply in time (node overloaded or hung? journalctl -u camrig-node)";
+  return httplib::to_string(error);
+}
+
+Expected<NodeReply> ToReply(const std::string& what, const std::string& base_url, const httplib::Result& result) {
+  if (!result) return Error(Errc::kUnavailable, what + ": " + DescribeFailure(base_url, result.error()));
   NodeReply reply;
   reply.http_status = result->status;
   try {
@@ -40,7 +60,7 @@ Expected<NodeReply> WithClient(const std::string& base_url, int timeout_ms, cons
     httplib::Client client(base_url);
     if (!client.is_valid()) return Error(Errc::kInvalidArgument, what + ": unusable URL");
     SetTimeouts(client, timeout_ms);
-    return ToReply(what, fn(client));
+    return ToReply(what, base_url, fn(client));
   } catch (const std::exception& e) {
     return Error(Errc::kInvalidArgument, what + ": " + e.what());
   }

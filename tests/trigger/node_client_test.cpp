@@ -149,6 +149,15 @@ TEST(NodeArm, RefusalIsReportedWithTheNodesReason) {
   EXPECT_THAT(results[0].message, HasSubstr("bad session name"));
 }
 
+TEST(NodeClient, DownReasonsSayWhatToCheck) {
+  Expected<NodeReply> refused = GetNodeStatus("http://127.0.0.1:" + std::to_string(DeadPort()), 500);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_THAT(refused.error().message(), HasSubstr("refused"));
+  Expected<NodeReply> dns = GetNodeStatus("http://no-such-node.invalid:8470", 500);
+  ASSERT_FALSE(dns.ok());
+  EXPECT_THAT(dns.error().message(), HasSubstr("DNS"));
+}
+
 TEST(NodeClient, UnusableUrlIsAnError) {
   Expected<NodeReply> reply = GetNodeStatus("ftp://example", 100);
   EXPECT_FALSE(reply.ok());
