@@ -57,7 +57,8 @@ Status ParseCameraSettings(const YamlNode& node, CameraSettings* out) {
   settings.config_file = node.file();
   settings.config_path = node.path().empty() ? settings.backend : node.path() + "." + settings.backend;
   if (node.Has(settings.backend)) {
-    settings.backend_options = YAML::Clone(node.raw()[settings.backend]);
+    // Shared, not cloned: a clone loses the line marks the backend's errors name.
+    settings.backend_options = node.raw()[settings.backend];
   }
   *out = std::move(settings);
   return OkStatus();

@@ -6,6 +6,8 @@
 #include <cerrno>
 #include <cstring>
 
+#include "capture/frame_sink.h"
+
 namespace camrig {
 namespace {
 
@@ -33,6 +35,9 @@ std::vector<std::string> CheckNodeEnvironment(const NodeConfig& config) {
   if (!IsDirectory(storage.path)) {
     problems.push_back("storage: storage.path " + storage.path + " does not exist or is not a directory");
   } else {
+    if (const std::string mount = CheckMountPoint(storage); !mount.empty()) {
+      problems.push_back("storage: storage.path " + storage.path + ": " + mount);
+    }
     if (::access(marker.c_str(), F_OK) != 0) {
       problems.push_back("storage: marker " + marker +
                          " is missing (share not mounted? frames would go to the spool)");

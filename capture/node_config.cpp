@@ -85,14 +85,18 @@ Status ParseCapture(const YamlNode& node, CaptureConfig* out) {
 
 Status ParseStorage(const YamlNode& node, const NodeConfig& config, StorageConfig* out) {
   CAMRIG_RETURN_IF_ERROR(
-      node.CheckKnownKeys({"path", "marker", "format", "png_compression", "name_template", "png_encoder",
-                           "png_filter", "png_strategy", "tiff_compression", "encoder_threads"}));
+      node.CheckKnownKeys({"path", "marker", "require_mount", "fs_type", "source", "format", "png_compression",
+                           "name_template", "png_encoder", "png_filter", "png_strategy", "tiff_compression",
+                           "encoder_threads"}));
   CAMRIG_RETURN_IF_ERROR(node.Get("path", &out->path));
   if (out->path.empty() || out->path[0] != '/') return node.ErrorAt("path", "expected an absolute path");
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("marker", &out->marker));
   if (out->marker.empty() || out->marker.find('/') != std::string::npos) {
     return node.ErrorAt("marker", "expected a file name (no '/'), e.g. .camrig-storage");
   }
+  CAMRIG_RETURN_IF_ERROR(node.GetOptional("require_mount", &out->require_mount));
+  CAMRIG_RETURN_IF_ERROR(node.GetOptional("fs_type", &out->fs_type));
+  CAMRIG_RETURN_IF_ERROR(node.GetOptional("source", &out->source));
   std::string format = "png";
   CAMRIG_RETURN_IF_ERROR(node.GetChoice("format", {"png", "tiff", "pgm"}, &format, false));
   out->format = format == "png"    ? ImageFormat::kPng
@@ -240,6 +244,9 @@ nlohmann::json NodeConfigToJson(const NodeConfig& c) {
       {"writer_threads", c.capture.writer_threads},       {"history_frames", c.capture.history_frames}};
   json storage = {{"path", c.storage.path},
                   {"marker", c.storage.marker},
+                  {"require_mount", c.storage.require_mount},
+                  {"fs_type", c.storage.fs_type},
+                  {"source", c.storage.source},
                   {"format", ImageFormatExtension(c.storage.format)},
                   {"png_compression", c.storage.png_compression},
                   {"encoder", EncoderConfigToJson(c.storage.encoder)},

@@ -34,6 +34,12 @@ struct CaptureConfig {
 struct StorageConfig {
   std::string path = "/mnt/camrig";
   std::string marker = ".camrig-storage";
+  // path must be a mount point (its device differs from its parent's); the shipped Pi config sets
+  // it, dev setups with a plain directory leave it false. fs_type / source, if set, must match the
+  // mount in /proc/self/mountinfo (e.g. nfs4, server:/export/camrig).
+  bool require_mount = false;
+  std::string fs_type;
+  std::string source;
   ImageFormat format = ImageFormat::kPng;
   int png_compression = 1;  // 0..9; 1 is fast and still lossless
   EncoderConfig encoder;    // png_encoder, png_filter, png_strategy, tiff_compression, encoder_threads

@@ -361,8 +361,10 @@ void NodeDaemon::HandleDecisions() {
         FinishTrigger(d.trigger_index);
         break;
       case FrameDecision::Kind::kTriggerDone:
-        if (d.cut)
+        if (d.cut) {
           spdlog::warn("trigger {}: cut by shutdown after {} frames", d.trigger_index, d.frames_saved);
+          cut_triggers_.push_back({{"trigger_index", d.trigger_index}, {"frames", d.frames_saved}});
+        }
         FinishTrigger(d.trigger_index);
         break;
     }
@@ -374,8 +376,8 @@ void NodeDaemon::KeepFrame(const FrameDecision& d) {
   const cv::Mat* image = ring_.Find(d.frame.sequence);
   if (image == nullptr) {
     counters_.dropped.fetch_add(1);
-    spdlog::error("trigger {}: DROPPED frame {}: no longer held (raise capture.history_frames)",
-                  d.trigger_index, d.frame.sequence);
+    drop_log_.Error(fmt::format("trigger {}: DROPPED frame {}: no longer held (raise capture.history_frames)",
+                                d.trigger_index, d.frame.sequence));
     return;
   }
   FrameRecord r;
@@ -408,8 +410,8 @@ void NodeDaemon::KeepFrame(const FrameDecision& d) {
   r.capture_order = capture_order_;
   if (!writers_.TrySubmit(std::move(r), session_generation_)) {
     counters_.dropped.fetch_add(1);
-    spdlog::error("writer queue FULL ({} frames): DROPPED frame of trigger {} (sensor sequence {})",
-                  config_.capture.queue_frames, d.trigger_index, d.frame.sequence);
+    drop_log_.Error(fmt::format("writer queue FULL ({} frames): DROPPED frame of trigger {} (sensor sequence {})",
+                                config_.capture.queue_frames, d.trigger_index, d.frame.sequence));
     return;
   }
   ++next_frame_index_;  // only frames that reached the writers take an index
@@ -460,6 +462,7 @@ void NodeDaemon::Housekeeping() {
       spdlog::info("{}", StatusLine());
     }
     notifier_.Status(StatusLine());
+    drop_log_.Flush();
   }
   if (state_ == State::kRunning) {
     selector_.OnTime(now, &decisions_);
@@ -536,6 +539,7 @@ void NodeDaemon::StartSession(const std::string& name) {
   (void)selector_.ResetSession();  // callers checked !busy()
   counters_.Reset();
   pending_.clear();
+  cut_triggers_ = nlohmann::json::array();
   ++session_generation_;
   session_ = name;
   ++sessions_armed_;
@@ -561,6 +565,7 @@ void NodeDaemon::SubmitManifest(bool stopped) {
                              {"counters", CountersToJson(c)},
                              {"frames_saved", c.saved},
                              {"next_frame_index", next_frame_index_},
+                             {"cut_triggers", cut_triggers_},
                              {"version", CamrigVersion()}};
   writers_.SubmitManifest(session_, config_.camera_id, manifest.dump(2) + "\n");
 }
@@ -584,13 +589,17 @@ nlohmann::json NodeDaemon::StatusJson() {
           {"mode", CaptureModeName(config_.capture.mode)},
           {"storage",
            {{"path", config_.storage.path},
+            {"mounted", storage.mounted},
             {"marker_present", storage.marker_present},
-            {"writable", storage.writable}}},
+            {"writable", storage.writable},
+            {"write_failing", storage.write_failing},
+            {"problem", storage.problem}}},
           {"spool",
            {{"path", config_.spool.path},
             {"files", spool.files},
             {"bytes", spool.bytes},
-            {"limit_bytes", spool.limit_bytes}}},
+            {"limit_bytes", spool.limit_bytes},
+            {"conflicts", spool.conflicts}}},
           {"counters", CountersToJson(counters_.Snapshot())},
           {"queue_depth", writers_.queue_depth()},
           {"trigger_level", level},

@@ -25,6 +25,7 @@
 #include "capture/node_metrics.h"
 #include "capture/rig_budget.h"
 #include "capture/writer_pool.h"
+#include "common/repeat_log.h"
 #include "common/service_notify.h"
 #include "common/status.h"
 #include "common/unique_fd.h"
@@ -126,6 +127,7 @@ class NodeDaemon {
   std::uint64_t next_frame_index_ = 0;
   std::uint64_t capture_order_ = 0;
   std::map<std::uint64_t, PendingTrigger> pending_;
+  nlohmann::json cut_triggers_ = nlohmann::json::array();  // triggers shutdown cut: {trigger_index, frames}
   std::optional<PendingArm> pending_arm_;
   std::uint64_t sessions_armed_ = 0;
   std::optional<std::uint64_t> last_trigger_index_;
@@ -146,6 +148,7 @@ class NodeDaemon {
   double storage_free_bytes_ = -1;  // statvfs on the storage check; < 0 unknown
   LatencyHistogram edge_latency_;
   CounterValues last_logged_;
+  RepeatLog drop_log_{"frames dropped"};
   std::vector<EdgeEvent> edge_batch_;
   std::vector<Frame> frame_batch_;
   std::vector<FrameDecision> decisions_;

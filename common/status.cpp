@@ -1,5 +1,6 @@
 #include "common/status.h"
 
+#include <cerrno>
 #include <cstring>
 
 namespace camrig {
@@ -22,6 +23,8 @@ std::string_view ErrcName(Errc code) {
       return "timeout";
     case Errc::kInternal:
       return "internal error";
+    case Errc::kAlreadyExists:
+      return "already exists";
   }
   return "unknown";
 }
@@ -30,7 +33,8 @@ Error SystemError(std::string_view what, int errnum) {
   std::string message(what);
   message += ": ";
   message += std::strerror(errnum);
-  return Error(errnum == ENOENT ? Errc::kNotFound : Errc::kIo, std::move(message));
+  const Errc code = errnum == ENOENT ? Errc::kNotFound : errnum == EEXIST ? Errc::kAlreadyExists : Errc::kIo;
+  return Error(code, std::move(message));
 }
 
 }  // namespace camrig

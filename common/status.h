@@ -20,6 +20,7 @@ enum class Errc {
   kParse,            // malformed file content
   kTimeout,
   kInternal,
+  kAlreadyExists,  // a file that must never be replaced is already there
 };
 
 std::string_view ErrcName(Errc code);

@@ -225,6 +225,36 @@ Status YamlNode::CheckKnownKeys(std::initializer_list<const char*> known) const 
   return OkStatus();
 }
 
+namespace {
+
+// yaml-cpp keeps both entries of a repeated key and lookups find the first: a silent surprise for
+// whoever edited the second. Every mapping in the document is checked, nested ones too.
+Status CheckDuplicateKeys(const YAML::Node& node, const std::string& file, const std::string& path) {
+  if (node.IsSequence()) {
+    for (std::size_t i = 0; i < node.size(); ++i)
+      CAMRIG_RETURN_IF_ERROR(CheckDuplicateKeys(node[i], file, path + "[" + std::to_string(i) + "]"));
+    return OkStatus();
+  }
+  if (!node.IsMap()) return OkStatus();
+  std::map<std::string, int> first_line;
+  for (const auto& kv : node) {
+    const std::string key = kv.first.IsScalar() ? kv.first.Scalar() : "";
+    const std::string key_path = path.empty() ? key : path + "." + key;
+    const int line = kv.first.Mark().line + 1;
+    if (kv.first.IsScalar()) {
+      if (const auto [it, inserted] = first_line.emplace(key, line); !inserted) {
+        return Error(Errc::kInvalidArgument, file + ":" + std::to_string(line) + ": " + key_path +
+                                                 ": duplicate key (first at line " +
+                                                 std::to_string(it->second) + "); remove one of them");
+      }
+    }
+    CAMRIG_RETURN_IF_ERROR(CheckDuplicateKeys(kv.second, file, key_path));
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
 Expected<YamlNode> LoadYamlString(const std::string& text, const std::string& name) {
   auto file = std::make_shared<const std::string>(name);
   try {
@@ -232,6 +262,7 @@ Expected<YamlNode> LoadYamlString(const std::string& text, const std::string& na
     if (!root.IsDefined() || root.IsNull()) {
       return Error(Errc::kParse, name + ": the file is empty");
     }
+    CAMRIG_RETURN_IF_ERROR(CheckDuplicateKeys(root, name, ""));
     return YamlNode(root, "", file);
   } catch (const YAML::Exception& e) {
     return Error(Errc::kParse,

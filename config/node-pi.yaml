@@ -36,6 +36,9 @@ capture:
 storage:
   path: /mnt/camrig
   marker: .camrig-storage   # create it once on the share: touch /mnt/camrig/.camrig-storage
+  require_mount: true       # /mnt/camrig must be a mount point: frames never land on the SD card under it
+  # fs_type: nfs4           # optional: the mounted filesystem type must be this (/proc/self/mountinfo)
+  # source: server:/export/camrig   # optional: and mounted from here
   format: png
   png_compression: 1
   name_template: "{camera}_{frame:06}"

@@ -14,7 +14,7 @@ function(camrig_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")
 endfunction()
 
-foreach(dir common codec geometry board render gpio camera capture trigger calib packaging)
+foreach(dir common codec geometry board render gpio camera capture trigger calib packaging fault)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -103,6 +103,7 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
   // Manifest: final counters and whether the node closed the session.
   const fs::path manifest_path = dir / "manifest.json";
   std::int64_t manifest_frames = -1;
+  std::int64_t cut_without_frames = 0;
   if (fs::exists(manifest_path)) {
     const std::string name = camera + "/manifest.json";
     Expected<std::string> text = ReadFileToString(manifest_path.string());
@@ -115,6 +116,15 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
         folder.summary.stopped = manifest.value("stopped", false);
         if (const auto it = manifest.find("frames_saved"); it != manifest.end() && it->is_number_integer()) {
           manifest_frames = it->get<std::int64_t>();
+        }
+        // Triggers a shutdown cut: lost (wholly or partly) by design, named as such.
+        for (const json& cut : manifest.value("cut_triggers", json::array())) {
+          if (!cut.is_object()) continue;
+          const auto trigger = cut.value("trigger_index", std::int64_t{-1});
+          const auto frames = cut.value("frames", std::int64_t{0});
+          if (frames == 0) ++cut_without_frames;
+          problem(camera + ": trigger " + std::to_string(trigger) + ": cut by shutdown after " +
+                  std::to_string(frames) + " frames (its remaining frames were never captured)");
         }
         std::map<std::string, std::int64_t> counters;
         const Status read = ReadCounters(manifest, name, &counters);
@@ -245,7 +255,8 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
   if (const auto failed = CounterOr(counters, "failed_triggers"); failed > 0) {
     problem(where + ": " + std::to_string(failed) + " triggers failed (no frame in time)");
   }
-  if (counters.count("triggers") != 0 && CounterOr(counters, "triggers") != folder.summary.triggers) {
+  if (counters.count("triggers") != 0 &&
+      CounterOr(counters, "triggers") - cut_without_frames != folder.summary.triggers) {
     problem(where + ": " + std::to_string(CounterOr(counters, "triggers")) +
             " triggers counted but frames for " + std::to_string(folder.summary.triggers) + " in the folder");
   }

@@ -3,9 +3,12 @@
 
 #include <gtest/gtest.h>
 #include <sys/inotify.h>
+#include <sys/mount.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -31,7 +34,23 @@ class FrameSinkTest : public ::testing::Test {
     spool_.limit_mb = 64;
     fs::create_directories(storage_.path);
   }
-  void TearDown() override { fs::remove_all(root_); }
+  void TearDown() override {
+    if (mounted_) ::umount2(storage_.path.c_str(), MNT_DETACH);
+    fs::remove_all(root_);
+  }
+
+  // A tmpfs on storage.path (the share), or false when mounts are unavailable (not root).
+  bool MountStorage(const std::string& options = "size=16m") {
+    mounted_ = ::mount("camrig-test", storage_.path.c_str(), "tmpfs", 0, options.c_str()) == 0;
+    return mounted_;
+  }
+
+  bool WriteOne(FrameSink& sink, std::uint64_t index, std::uint64_t order) {
+    const FrameRecord r = Record(index, order);
+    bool spooled = false;
+    EXPECT_TRUE(sink.WriteFrame(r, Encode(r), &spooled).ok());
+    return spooled;
+  }
 
   void SetMarker(bool present) {
     const std::string marker = storage_.path + "/" + storage_.marker;
@@ -68,6 +87,7 @@ class FrameSinkTest : public ::testing::Test {
   StorageConfig storage_;
   SpoolConfig spool_;
   NodeCounters counters_;
+  bool mounted_ = false;
 };
 
 nlohmann::json ReadJson(const std::string& path) {
@@ -296,6 +316,170 @@ TEST_F(FrameSinkTest, WriterPoolBoundsItsQueueAndWritesEverythingQueuedOnFinish)
     EXPECT_FALSE(cv::imread(CameraDir(storage_.path) + "/cam0_00000" + std::to_string(i) + ".png").empty());
   }
   EXPECT_TRUE(fs::exists(CameraDir(storage_.path) + "/manifest.json"));
+}
+
+TEST_F(FrameSinkTest, NeverCreatesTheStoragePath) {
+  SetMarker(true);
+  FrameSink sink(storage_, spool_, &counters_);
+  ASSERT_TRUE(sink.Init().ok());
+  fs::remove_all(storage_.path);  // the storage directory is removed under the running node
+  EXPECT_TRUE(WriteOne(sink, 0, 0));
+  EXPECT_FALSE(fs::exists(storage_.path));
+  EXPECT_FALSE(sink.CheckStorage().ok());
+  EXPECT_FALSE(fs::exists(storage_.path));
+}
+
+TEST_F(FrameSinkTest, AVanishedShareCannotRedirectWritesIntoTheMountPoint) {
+  SetMarker(true);
+  FrameSink sink(storage_, spool_, &counters_);
+  ASSERT_TRUE(sink.Init().ok());
+  ASSERT_TRUE(sink.storage_available());
+  // Between two checks the share goes away and an empty directory is left under its name.
+  fs::rename(storage_.path, root_ + "/share-away");
+  fs::create_directories(storage_.path);
+  EXPECT_TRUE(WriteOne(sink, 0, 0)) << "must spool, not write into the bare mount point";
+  EXPECT_TRUE(fs::is_empty(storage_.path));
+  EXPECT_TRUE(fs::exists(CameraDir(spool_.path) + "/cam0_000000.pgm"));
+}
+
+TEST_F(FrameSinkTest, RequireMountRefusesAPlainDirectoryAndAcceptsAMountOfTheRightType) {
+  SetMarker(true);
+  storage_.require_mount = true;
+  {
+    FrameSink sink(storage_, spool_, &counters_);
+    ASSERT_TRUE(sink.Init().ok());
+    const StorageState s = sink.storage_state();
+    EXPECT_FALSE(s.ok());
+    EXPECT_FALSE(s.mounted);
+    EXPECT_NE(s.problem.find("not a mount point"), std::string::npos) << s.problem;
+  }
+  if (!MountStorage()) GTEST_SKIP() << "cannot mount a tmpfs (needs root): " << std::strerror(errno);
+  SetMarker(true);
+  storage_.fs_type = "tmpfs";
+  storage_.source = "camrig-test";
+  {
+    FrameSink sink(storage_, spool_, &counters_);
+    ASSERT_TRUE(sink.Init().ok());
+    EXPECT_TRUE(sink.storage_state().ok()) << sink.storage_state().problem;
+  }
+  storage_.fs_type = "nfs4";
+  FrameSink wrong(storage_, spool_, &counters_);
+  ASSERT_TRUE(wrong.Init().ok());
+  EXPECT_NE(wrong.storage_state().problem.find("nfs4"), std::string::npos) << wrong.storage_state().problem;
+}
+
+TEST_F(FrameSinkTest, AFullShareIsReportedFailingUntilWritesSucceedAgain) {
+  if (!MountStorage("size=256k"))
+    GTEST_SKIP() << "cannot mount a tmpfs (needs root): " << std::strerror(errno);
+  SetMarker(true);
+  FrameSink sink(storage_, spool_, &counters_);
+  ASSERT_TRUE(sink.Init().ok());
+  std::ofstream(storage_.path + "/filler", std::ios::binary) << std::string(250 * 1024, 'x');
+  const FrameRecord big = Record(0, 0, 320, 240);
+  bool spooled = false;
+  ASSERT_TRUE(sink.WriteFrame(big, Encode(big), &spooled).ok());
+  EXPECT_TRUE(spooled);
+  EXPECT_FALSE(sink.CheckStorage().writable) << "writable must follow failed writes, not only access()";
+  EXPECT_TRUE(sink.storage_state().write_failing);
+  fs::remove(storage_.path + "/filler");
+  EXPECT_TRUE(sink.CheckStorage().ok());
+  ASSERT_TRUE(sink.DrainSpool().ok());
+  EXPECT_TRUE(fs::exists(CameraDir(storage_.path) + "/cam0_000000.pgm"));
+}
+
+TEST_F(FrameSinkTest, SpoolDrainNeverReplacesAFileOnTheShare) {
+  SetMarker(false);
+  FrameSink sink(storage_, spool_, &counters_);
+  ASSERT_TRUE(sink.Init().ok());
+  EXPECT_TRUE(WriteOne(sink, 0, 0));
+  EXPECT_TRUE(WriteOne(sink, 1, 1));
+  fs::create_directories(CameraDir(storage_.path));
+  std::ofstream(CameraDir(storage_.path) + "/cam0_000000.pgm") << "a frame of an earlier run";
+  SetMarker(true);
+  ASSERT_TRUE(sink.CheckStorage().ok());
+  ASSERT_TRUE(sink.DrainSpool().ok());
+  EXPECT_EQ(*ReadFileToString(CameraDir(storage_.path) + "/cam0_000000.pgm"), "a frame of an earlier run");
+  EXPECT_TRUE(fs::exists(CameraDir(spool_.path) + "/cam0_000000.pgm")) << "kept in the spool";
+  EXPECT_TRUE(fs::exists(CameraDir(storage_.path) + "/cam0_000001.pgm")) << "the rest still moves";
+  EXPECT_EQ(sink.spool_state().conflicts, 1u);
+}
+
+TEST_F(FrameSinkTest, FrameIndexContinuesAfterARestartWhileTheShareIsAway) {
+  SetMarker(true);
+  {
+    FrameSink first(storage_, spool_, &counters_);
+    ASSERT_TRUE(first.Init().ok());
+    for (std::uint64_t i = 0; i < 5; ++i) EXPECT_FALSE(WriteOne(first, i, i));
+  }
+  SetMarker(false);  // restarted while the share is away: its files cannot be seen
+  FrameSink second(storage_, spool_, &counters_);
+  ASSERT_TRUE(second.Init().ok());
+  EXPECT_EQ(second.NextFrameIndex("s1", "cam0"), 5u);
+}
+
+TEST_F(FrameSinkTest, NewFramesQueueBehindTheSpoolSoTheShareGetsCaptureOrder) {
+  SetMarker(false);
+  FrameSink sink(storage_, spool_, &counters_);
+  ASSERT_TRUE(sink.Init().ok());
+  EXPECT_TRUE(WriteOne(sink, 0, 0));
+  EXPECT_TRUE(WriteOne(sink, 1, 1));
+  SetMarker(true);
+  ASSERT_TRUE(sink.CheckStorage().ok());
+  EXPECT_TRUE(WriteOne(sink, 2, 2)) << "the spool is not empty: frame 2 must wait behind 0 and 1";
+  const int watch = ::inotify_init1(IN_NONBLOCK);
+  fs::create_directories(CameraDir(storage_.path));
+  ASSERT_GE(::inotify_add_watch(watch, CameraDir(storage_.path).c_str(), IN_MOVED_TO | IN_CREATE), 0);
+  auto moved = sink.DrainSpool();
+  ASSERT_TRUE(moved.ok());
+  EXPECT_EQ(*moved, 3u);
+  std::vector<std::string> arrived;
+  alignas(inotify_event) char buffer[8192];
+  for (ssize_t n; (n = ::read(watch, buffer, sizeof(buffer))) > 0;) {
+    for (char* p = buffer; p < buffer + n;) {
+      const auto* e = reinterpret_cast<const inotify_event*>(p);
+      const std::string name = e->len ? e->name : "";
+      if (name.ends_with(".pgm")) arrived.push_back(name);
+      p += sizeof(inotify_event) + e->len;
+    }
+  }
+  ::close(watch);
+  EXPECT_EQ(arrived, (std::vector<std::string>{"cam0_000000.pgm", "cam0_000001.pgm", "cam0_000002.pgm"}));
+  EXPECT_FALSE(WriteOne(sink, 3, 3)) << "spool empty again: straight to storage";
+}
+
+TEST_F(FrameSinkTest, ManifestCountsEveryRunAcrossSpoolAndStorage) {
+  SetMarker(true);
+  FrameSink sink(storage_, spool_, &counters_);
+  ASSERT_TRUE(sink.Init().ok());
+  const auto run = [](std::int64_t started, std::int64_t updated, int saved, bool stopped) {
+    return nlohmann::json{{"camrig_manifest", 1},
+                          {"started_realtime_ns", started},
+                          {"updated_realtime_ns", updated},
+                          {"stopped", stopped},
+                          {"frames_saved", saved},
+                          {"next_frame_index", saved},
+                          {"counters", {{"saved", saved}, {"triggers", saved}}}}
+        .dump();
+  };
+  ASSERT_TRUE(sink.WriteManifest("s1", "cam0", run(100, 110, 2, true)).ok());
+  SetMarker(false);
+  sink.CheckStorage();
+  // Run 2 (a restart) while the share is away: its manifest lands in the spool.
+  FrameSink restarted(storage_, spool_, &counters_);
+  ASSERT_TRUE(restarted.Init().ok());
+  EXPECT_TRUE(WriteOne(restarted, 2, 0));
+  EXPECT_TRUE(WriteOne(restarted, 3, 1));
+  ASSERT_TRUE(restarted.WriteManifest("s1", "cam0", run(200, 210, 2, true)).ok());
+  EXPECT_TRUE(fs::exists(CameraDir(spool_.path) + "/manifest.json"));
+  SetMarker(true);
+  ASSERT_TRUE(restarted.CheckStorage().ok());
+  ASSERT_TRUE(restarted.DrainSpool().ok());
+  const nlohmann::json m = ReadJson(CameraDir(storage_.path) + "/manifest.json");
+  EXPECT_EQ(m["frames_saved"], 4);
+  EXPECT_EQ(m["counters"]["saved"], 4);
+  EXPECT_EQ(m["runs"].size(), 2u);
+  EXPECT_EQ(m["updated_realtime_ns"], 210);
+  EXPECT_FALSE(fs::exists(CameraDir(spool_.path) + "/manifest.json"));
 }
 
 }  // namespace

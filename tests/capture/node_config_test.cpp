@@ -211,5 +211,28 @@ TEST(NodeConfig, MissingFileNamesIt) {
   EXPECT_NE(config.error().message().find("/nonexistent/node-config.yaml"), std::string::npos);
 }
 
+TEST(NodeConfig, ErrorsInsideTheBackendSectionNameTheirOwnLine) {
+  // The synthetic camera's own section: its error must name line 6, not line 1.
+  const std::string text =
+      Replace(kValid, "  height: 240\n", "  height: 240\n  synthetic:\n    noise_sigma: loud\n");
+  auto config = Parse(text);
+  ASSERT_TRUE(config.ok()) << config.error().message();
+  auto camera = OpenCamera(config->camera);
+  ASSERT_FALSE(camera.ok());
+  EXPECT_NE(camera.error().message().find("node.yaml:8: camera.synthetic.noise_sigma"), std::string::npos)
+      << camera.error().message();
+}
+
+TEST(NodeConfig, StorageMountKeys) {
+  auto config =
+      Parse(Replace(kValid, "  format: png\n", "  format: png\n  require_mount: true\n  fs_type: nfs4\n"));
+  ASSERT_TRUE(config.ok()) << config.error().message();
+  EXPECT_TRUE(config->storage.require_mount);
+  EXPECT_EQ(config->storage.fs_type, "nfs4");
+  EXPECT_FALSE(Parse(kValid)->storage.require_mount) << "dev default; the shipped Pi config sets it";
+  ExpectError(Replace(kValid, "  format: png\n", "  format: png\n  require_mount: maybe\n"), 17,
+              "storage.require_mount", "true or false");
+}
+
 }  // namespace
 }  // namespace camrig

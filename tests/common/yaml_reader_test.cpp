@@ -72,5 +72,24 @@ TEST(YamlReader, MissingFileIsNotFound) {
   EXPECT_NE(doc.error().message().find("/nonexistent/camrig.yaml"), std::string::npos);
 }
 
+TEST(YamlReader, DuplicateKeysAreErrorsNamingBothLines) {
+  auto doc = LoadYamlString("camera:\n  width: 640\n  height: 480\n  width: 320\n", "node.yaml");
+  ASSERT_FALSE(doc.ok());
+  EXPECT_NE(doc.error().message().find("node.yaml:4: camera.width: duplicate key (first at line 2)"),
+            std::string::npos)
+      << doc.error().message();
+  auto top = LoadYamlString("a: 1\nb: 2\na: 3\n", "n.yaml");
+  ASSERT_FALSE(top.ok());
+  EXPECT_NE(top.error().message().find("n.yaml:3: a: duplicate key (first at line 1)"), std::string::npos)
+      << top.error().message();
+  auto in_list = LoadYamlString("nodes:\n  - id: a\n    id: b\n", "rig.yaml");
+  ASSERT_FALSE(in_list.ok());
+  EXPECT_NE(in_list.error().message().find("rig.yaml:3: nodes[0].id: duplicate key (first at line 2)"),
+            std::string::npos)
+      << in_list.error().message();
+  EXPECT_TRUE(LoadYamlString("a:\n  x: 1\nb:\n  x: 2\n", "n.yaml").ok())
+      << "same key in two mappings is fine";
+}
+
 }  // namespace
 }  // namespace camrig
