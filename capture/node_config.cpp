@@ -84,10 +84,9 @@ Status ParseCapture(const YamlNode& node, CaptureConfig* out) {
 }
 
 Status ParseStorage(const YamlNode& node, const NodeConfig& config, StorageConfig* out) {
-  CAMRIG_RETURN_IF_ERROR(
-      node.CheckKnownKeys({"path", "marker", "require_mount", "fs_type", "source", "format", "png_compression",
-                           "name_template", "png_encoder", "png_filter", "png_strategy", "tiff_compression",
-                           "encoder_threads"}));
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys(
+      {"path", "marker", "require_mount", "fs_type", "source", "format", "png_compression", "name_template",
+       "png_encoder", "png_filter", "png_strategy", "tiff_compression", "encoder_threads"}));
   CAMRIG_RETURN_IF_ERROR(node.Get("path", &out->path));
   if (out->path.empty() || out->path[0] != '/') return node.ErrorAt("path", "expected an absolute path");
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("marker", &out->marker));

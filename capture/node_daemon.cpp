@@ -410,8 +410,9 @@ void NodeDaemon::KeepFrame(const FrameDecision& d) {
   r.capture_order = capture_order_;
   if (!writers_.TrySubmit(std::move(r), session_generation_)) {
     counters_.dropped.fetch_add(1);
-    drop_log_.Error(fmt::format("writer queue FULL ({} frames): DROPPED frame of trigger {} (sensor sequence {})",
-                                config_.capture.queue_frames, d.trigger_index, d.frame.sequence));
+    drop_log_.Error(
+        fmt::format("writer queue FULL ({} frames): DROPPED frame of trigger {} (sensor sequence {})",
+                    config_.capture.queue_frames, d.trigger_index, d.frame.sequence));
     return;
   }
   ++next_frame_index_;  // only frames that reached the writers take an index

@@ -184,6 +184,7 @@ TEST_F(FaultSuite, RestartWhileTheShareIsAway) {
   SetMarker(false);
   node->Start();
   ASSERT_TRUE(node->WaitReady());
+  WaitSubscribers(1);
   ASSERT_EQ(node->Arm("away"), 200);
   Pulses(*line, 20, k100ms);
   SetMarker(true);
