@@ -174,7 +174,9 @@ void Figures::Print() const {
   std::cout << "FAULT " << name << ": triggers " << triggers << ", frames expected " << expected << ", found "
             << found << ", overwritten " << overwritten << ", partial " << partial << ", spool left "
             << spool_left << ", hidden under mount point " << hidden << ", verify "
-            << (verify_ok ? "ok" : "FAILED: " + verify) << std::endl;
+            << (verify_ok ? "ok"
+                          : "FAILED: " + (verify.size() > 700 ? verify.substr(0, 700) + " ..." : verify))
+            << std::endl;
 }
 
 void FaultTest::SetUp() {

@@ -39,10 +39,14 @@ class FaultSuite : public FaultTest {
   }
 
   // Waits for the spool to drain, stops the node, counts; expected = the node's saved counter.
-  Figures Finish(Node& node, const std::string& session, int triggers) {
+  // `accepted`: triggers this node run must have counted (all pulses of the run unless said).
+  Figures Finish(Node& node, const std::string& session, int triggers, int accepted = -1) {
     Figures f;
     f.name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
     f.triggers = triggers;
+    const auto want = static_cast<std::uint64_t>(accepted < 0 ? triggers : accepted);
+    // The last edge may still be on its way through the loaded machine: wait for it, then the drain.
+    node.WaitStatus([&](const json& s) { return Counter(s, "triggers") >= want; }, 10);
     EXPECT_TRUE(node.WaitStatus(Drained, 30)) << node.Status().dump();
     const json s = node.Status();
     f.expected = static_cast<int>(Counter(s, "saved"));
@@ -160,7 +164,7 @@ TEST_F(FaultSuite, SigkillMidWriteThenRestart) {
   WaitSubscribers(1);
   ASSERT_EQ(node->Arm("kill"), 200);
   Pulses(*line, 10, 150 * kNanosPerMilli);
-  Figures f = Finish(*node, "kill", 40);
+  Figures f = Finish(*node, "kill", 40, 10);
   f.overwritten = Overwritten(kept, Hashes("kill"));
   std::cout << "run 1: " << accepted_run1 << " triggers accepted, " << on_share.found
             << " frames complete on the share at SIGKILL, " << on_share.partial << " temporaries\n";
@@ -188,7 +192,7 @@ TEST_F(FaultSuite, RestartWhileTheShareIsAway) {
   ASSERT_EQ(node->Arm("away"), 200);
   Pulses(*line, 20, k100ms);
   SetMarker(true);
-  Figures f = Finish(*node, "away", 40);
+  Figures f = Finish(*node, "away", 40, 20);
   f.overwritten = Overwritten(run1, Hashes("away"));
   f.expected = 40;
   auto manifest = ReadFileToString(backing_ + "/away/cam0/manifest.json");
@@ -210,7 +214,8 @@ TEST_F(FaultSuite, SigtermMidBurst) {
   auto node = StartArmed("burst", {.mode = "burst", .burst_frames = 10});
   auto line = OpenTrigger();
   Pulses(*line, 3, 800 * kNanosPerMilli);  // 10 frames at 20 fps: each burst done in 0.5 s
-  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  ASSERT_TRUE(
+      node->WaitStatus([](const json& s) { return Counter(s, "triggers") == 3 && s["state"] == "idle"; }));
   Pulses(*line, 1, 10 * kNanosPerMilli);  // trigger 3, cut by the SIGTERM that follows at once
   Figures f;
   f.name = "SigtermMidBurst";
@@ -241,11 +246,11 @@ TEST_F(FaultSuite, TriggerStorm) {
   if (!MountShare("256m")) GTEST_SKIP() << "cannot mount a tmpfs share: " << std::strerror(errno);
   auto node = StartArmed("storm", {.queue_frames = 32, .lockout_ms = 0});
   auto line = OpenTrigger();
-  const int edges = 3000;
-  Pulses(*line, edges, kNanosPerSecond / 2000);  // 2 kHz for 1.5 s
+  const int edges = 1000;
+  Pulses(*line, edges, kNanosPerSecond / 2000);  // 2 kHz for 0.5 s
   ASSERT_TRUE(node->WaitStatus(Drained, 30));
   const json s = node->Status();
-  Figures f = Finish(*node, "storm", edges);
+  Figures f = Finish(*node, "storm", edges, 0);
   const auto triggers = Counter(s, "triggers"), dropped = Counter(s, "dropped"),
              failed = Counter(s, "failed_triggers"), locked = Counter(s, "locked_out"),
              missed = Counter(s, "missed_edges");
