@@ -185,13 +185,13 @@ TEST_F(FaultSuite, RestartWhileTheShareIsAway) {
   ASSERT_TRUE(node->WaitStatus(Drained));
   ASSERT_EQ(node->Terminate(), 0);
   const auto run1 = Hashes("away");
-  SetMarker(false);
+  UnbindShare();  // the share is away: storage.path is the bare mount point while the node starts
   node->Start();
   ASSERT_TRUE(node->WaitReady());
   WaitSubscribers(1);
   ASSERT_EQ(node->Arm("away"), 200);
   Pulses(*line, 20, k100ms);
-  SetMarker(true);
+  ASSERT_TRUE(BindShare());
   Figures f = Finish(*node, "away", 40, 20);
   f.overwritten = Overwritten(run1, Hashes("away"));
   f.expected = 40;
