@@ -20,7 +20,7 @@ fi
 
 work=$(mktemp -d /tmp/camrig-fuzz.XXXXXX)
 trap 'rm -rf "$work"' EXIT
-flags=(-std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -I. -I/usr/include/eigen3)
+flags=(-std=c++20 -O1 -g "-fsanitize=fuzzer,address,undefined" -fno-sanitize-recover=undefined -I. -I/usr/include/eigen3)
 common=(common/status.cpp common/yaml_reader.cpp common/atomic_file.cpp)
 start=$(date +%s)
 clang++ "${flags[@]}" -o "$work/config_reader_fuzz" tests/fuzz/config_reader_fuzz.cpp "${common[@]}" -lyaml-cpp &
