@@ -29,9 +29,9 @@ std::string Join(const std::vector<std::string>& words) {
 
 Status ParseCameraSettings(const YamlNode& node, CameraSettings* out) {
   if (!node.IsMap()) return node.ErrorAt("", "expected a mapping");
-  CAMRIG_RETURN_IF_ERROR(
-      node.CheckKnownKeys({"backend", "id", "width", "height", "frame_rate", "exposure_us", "analogue_gain",
-                           "colour_gains", "lens_position", "synthetic", "libcamera", "v4l2"}));
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"backend", "id", "width", "height", "frame_rate", "exposure_us",
+                                              "analogue_gain", "colour_gains", "lens_position", "sync",
+                                              "sync_align", "synthetic", "libcamera", "v4l2"}));
   CameraSettings settings;
   // Every backend name is accepted here; whether this build has it is OpenCamera's question.
   CAMRIG_RETURN_IF_ERROR(
@@ -51,6 +51,16 @@ Status ParseCameraSettings(const YamlNode& node, CameraSettings* out) {
       return node.ErrorAt("colour_gains", "expected [red, blue] gains in (0, 32]");
     }
   }
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetChoice("sync", {"free", "phase-lock", "external", "rpi-software"}, &settings.sync, false));
+  if (settings.sync == "rpi-software" && !CameraHasRpiSoftwareSync()) {
+    return node.ErrorAt("sync",
+                        "rpi-software needs a libcamera with rpi::SyncMode (Raspberry Pi's >= 0.5); "
+                        "this build has none: use phase-lock");
+  }
+  std::string align = "centre";
+  CAMRIG_RETURN_IF_ERROR(node.GetChoice("sync_align", {"centre", "start"}, &align, false));
+  settings.sync_align_centre = align == "centre";
   if (node.Has("lens_position")) {
     CAMRIG_RETURN_IF_ERROR(node.GetInRange("lens_position", 0.0, 1000.0, &settings.lens_position, true));
   }
@@ -62,6 +72,14 @@ Status ParseCameraSettings(const YamlNode& node, CameraSettings* out) {
   }
   *out = std::move(settings);
   return OkStatus();
+}
+
+bool CameraHasRpiSoftwareSync() {
+#ifdef CAMRIG_LIBCAMERA_HAS_RPI_SYNC
+  return true;
+#else
+  return false;
+#endif
 }
 
 Expected<std::unique_ptr<Camera>> OpenCamera(const CameraSettings& settings) {

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "camera/frame_timing.h"
 #include "common/clock.h"
 #include "common/status.h"
 #include "common/yaml_reader.h"
@@ -21,10 +22,21 @@ namespace camrig {
 
 struct FrameMetadata {
   std::uint64_t sequence = 0;  // sensor frame counter; a gap means the sensor dropped frames
-  Nanos sensor_timestamp = 0;  // CLOCK_MONOTONIC at the start of exposure of the first line
+  // CLOCK_MONOTONIC at the start of exposure of the first row: always timing.exposure_start (set both
+  // with SetTiming). Backends convert to it from what their source stamps (frame_timing.h).
+  Nanos sensor_timestamp = 0;
+  FrameTiming timing;  // the full contract: first-row exposure start/end, line time, row midpoints
   std::int64_t exposure_us = 0;
   double analogue_gain = 1.0;
   Nanos frame_duration = 0;
+  // External-trigger sensors: the trigger edge (CLOCK_MONOTONIC) the sensor exposed this frame for, as
+  // far as the backend knows it; 0 = free-running frame or not known.
+  Nanos trigger_edge = 0;
+
+  void SetTiming(const FrameTiming& t) {
+    timing = t;
+    sensor_timestamp = t.exposure_start;
+  }
 };
 
 struct Frame {
@@ -45,9 +57,14 @@ struct CameraSettings {
   double analogue_gain = 1.0;
   std::vector<double> colour_gains;  // [red, blue]; empty = backend default (grey output ignores it)
   double lens_position = -1;         // dioptres for autofocus modules; < 0 = leave as is
-  YAML::Node backend_options;        // the backend's own section (e.g. `synthetic:`), parsed by it
-  std::string config_file;           // for errors from the backend's own parser
-  std::string config_path;           // key path of backend_options in that file
+  // camera.sync: how exposures follow the trigger (capture/phase_lock.h, docs): free | phase-lock |
+  // external | rpi-software (only where the compiled libcamera has rpi::SyncMode).
+  std::string sync = "free";
+  // phase-lock: align the exposure centre (true) or its start (false) with the trigger edge.
+  bool sync_align_centre = true;
+  YAML::Node backend_options;  // the backend's own section (e.g. `synthetic:`), parsed by it
+  std::string config_file;     // for errors from the backend's own parser
+  std::string config_path;     // key path of backend_options in that file
 };
 
 // Reads the node config's `camera:` mapping. Backend-specific sections are kept raw for the backend.
@@ -71,10 +88,21 @@ class Camera {
   // Returns the duration actually applied (takes effect from the next frame).
   virtual Expected<Nanos> SetFrameDuration(Nanos requested) = 0;
 
+  // What the backend's raw frame stamps mark and how they were converted (also in Describe()). The
+  // node claims synchronised exposures only when conversion.exposure_known().
+  virtual StampConversion stamp_conversion() const = 0;
+  // Sensor trigger input (camera.sync: external): configure before Start(); restored by Stop() and
+  // the destructor. Errc::kUnavailable where the sensor or backend has none.
+  virtual Status EnableExternalTrigger(bool /*enable*/) {
+    return Error(Errc::kUnavailable, "this camera backend has no external trigger input");
+  }
+
   virtual State state() const = 0;
   virtual std::string Describe() const = 0;
 };
 
 Expected<std::unique_ptr<Camera>> OpenCamera(const CameraSettings& settings);
+// The compiled libcamera offers Raspberry Pi's software sync (rpi::SyncMode; camera.sync: rpi-software).
+bool CameraHasRpiSoftwareSync();
 
 }  // namespace camrig

@@ -21,6 +21,7 @@
 #include <cmath>
 #include <cstring>
 #include <deque>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -98,6 +99,7 @@ class LibcameraCamera final : public Camera {
   Status DequeueFrames(std::vector<Frame>* out) override;
   Expected<Nanos> SetFrameDuration(Nanos requested) override;
   State state() const override { return state_; }
+  StampConversion stamp_conversion() const override { return conversion_; }
   std::string Describe() const override;
 
  private:
@@ -129,6 +131,10 @@ class LibcameraCamera final : public Camera {
   std::vector<lc::Request*> handed_out_;  // their images are valid until the next DequeueFrames
 
   State state_ = State::kConfigured;
+  StampConversion conversion_;
+  std::int64_t line_time_ns_ = 0;
+  std::string timestamp_option_ = "auto";
+  std::int64_t configured_line_time_ns_ = -1;
   std::string description_;
   std::string model_;
   std::string format_name_;
@@ -143,6 +149,8 @@ Status LibcameraCamera::Open(const CameraSettings& settings, const LibcameraOpti
   }
   if (!(settings.frame_rate > 0)) return Error(Errc::kInvalidArgument, "camera.frame_rate must be > 0");
   const double frame_us = 1e6 / settings.frame_rate;
+  timestamp_option_ = options.timestamp;
+  configured_line_time_ns_ = options.line_time_ns;
   if (static_cast<double>(settings.exposure_us) > frame_us) {
     return Error(Errc::kInvalidArgument, "camera.exposure_us " + std::to_string(settings.exposure_us) +
                                              " is longer than the frame duration at camera.frame_rate " +
@@ -359,6 +367,14 @@ Status LibcameraCamera::BuildStartControls(const CameraSettings& settings) {
     text << ", colour gains " << settings.colour_gains[0] << "/" << settings.colour_gains[1];
   }
   if (settings.lens_position >= 0) text << ", lens " << settings.lens_position << " dpt";
+  conversion_ = LibcameraStampConversion(timestamp_option_, RunningOnRaspberryPi(), LibcameraBuildVersion());
+  line_time_ns_ = LibcameraLineTime(model_, configured_line_time_ns_);
+  text << ", " << DescribeConversion(conversion_);
+  if (line_time_ns_ < 0) {
+    text << ", line time unknown (set camera.libcamera.line_time_ns): row times not modelled";
+  } else {
+    text << ", line time " << line_time_ns_ << " ns";
+  }
   description_ = text.str();
   return OkStatus();
 }
@@ -434,6 +450,8 @@ Status LibcameraCamera::DequeueFrames(std::vector<Frame>* out) {
     std::lock_guard<std::mutex> lock(completed_mutex_);
     completed.swap(completed_);
   }
+  // Measured per batch: it only changes across a suspend.
+  const Nanos boottime_offset = conversion_.clock == StampClock::kBoottime ? BoottimeOffset() : 0;
   for (lc::Request* request : completed) {
     if (request->status() != lc::Request::RequestComplete) {
       CAMRIG_RETURN_IF_ERROR(QueueRequest(request));
@@ -443,11 +461,13 @@ Status LibcameraCamera::DequeueFrames(std::vector<Frame>* out) {
     const lc::ControlList& metadata = request->metadata();
     Frame frame;
     frame.metadata.sequence = buffer->metadata().sequence;
-    // SensorTimestamp is the V4L2 buffer's CLOCK_MONOTONIC start-of-frame time (the same clock as
-    // the GPIO edge timestamps).
-    frame.metadata.sensor_timestamp = static_cast<Nanos>(buffer->metadata().timestamp);
-    if (auto ts = metadata.get(lc::controls::SensorTimestamp)) frame.metadata.sensor_timestamp = *ts;
+    // The raw stamp (see LibcameraStampConversion for what it marks), converted to the contract.
+    Nanos raw = static_cast<Nanos>(buffer->metadata().timestamp);
+    if (auto ts = metadata.get(lc::controls::SensorTimestamp)) raw = *ts;
     if (auto exposure = metadata.get(lc::controls::ExposureTime)) frame.metadata.exposure_us = *exposure;
+    auto timing = ConvertFrameStamp(raw, conversion_, frame.metadata.exposure_us * kNanosPerMicro,
+                                    std::max<std::int64_t>(0, line_time_ns_), height_, boottime_offset);
+    if (timing.ok()) frame.metadata.SetTiming(*timing);
     if (auto gain = metadata.get(lc::controls::AnalogueGain)) frame.metadata.analogue_gain = *gain;
     if (auto duration = metadata.get(lc::controls::FrameDuration)) {
       frame.metadata.frame_duration = *duration * kNanosPerMicro;
@@ -505,7 +525,12 @@ Expected<LibcameraOptions> ParseLibcameraOptions(const CameraSettings& settings)
                 settings.config_path.empty() ? "camera.libcamera" : settings.config_path,
                 std::make_shared<const std::string>(settings.config_file));
   if (!node.IsMap()) return node.ErrorAt("", "expected a mapping");
-  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"rotation", "buffer_count", "format"}));
+  CAMRIG_RETURN_IF_ERROR(
+      node.CheckKnownKeys({"rotation", "buffer_count", "format", "timestamp", "line_time_ns"}));
+  CAMRIG_RETURN_IF_ERROR(
+      node.GetChoice("timestamp", {"auto", "frame-start", "exposure-start"}, &options.timestamp, false));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("line_time_ns", std::int64_t{0}, std::int64_t{1'000'000},
+                                         &options.line_time_ns, false));
   CAMRIG_RETURN_IF_ERROR(node.GetOptional("rotation", &options.rotation));
   if (options.rotation != 0 && options.rotation != 180) {
     return node.ErrorAt("rotation", "expected 0 or 180, got " + std::to_string(options.rotation));
@@ -547,6 +572,44 @@ Expected<std::size_t> SelectLibcameraCamera(const std::vector<LibcameraCameraInf
   }
   return Error(Errc::kNotFound, where + "no camera matches camera.id '" + selector +
                                     "'; cameras found: " + ListCameras(found));
+}
+
+StampConversion LibcameraStampConversion(const std::string& timestamp_option, bool raspberry_pi,
+                                         const std::string& libcamera_version) {
+  StampConversion c;
+  const bool frame_start = timestamp_option == "frame-start" || (timestamp_option == "auto" && raspberry_pi);
+  if (frame_start) {
+    // Raspberry Pi's pipeline: ctrl.set(controls::SensorTimestamp, buffer->metadata().timestamp) on the
+    // Bayer buffer (0.0.3: pipeline/raspberrypi/raspberrypi.cpp; 0.3 .. 0.7: pipeline/rpi/vc4/vc4.cpp,
+    // rpi/pisp/pisp.cpp), the CSI receiver's frame-start V4L2 stamp, CLOCK_MONOTONIC.
+    c.event = StampEvent::kReadoutStart;
+    c.clock = StampClock::kMonotonic;
+    c.source = "libcamera " + libcamera_version +
+               " Raspberry Pi pipeline: SensorTimestamp = CSI frame-start V4L2 buffer time";
+  } else {
+    // control_ids(_core).yaml, unchanged 0.0.3 .. 0.7: "the time when the first row of the image sensor
+    // active array is exposed", "as defined by the Linux-specific CLOCK_BOOTTIME clock id".
+    c.event = StampEvent::kExposureStart;
+    c.clock = StampClock::kBoottime;
+    c.source = "libcamera " + libcamera_version + " control_ids: SensorTimestamp = first-row exposure start";
+  }
+  if (timestamp_option != "auto") c.source += " (set by camera.libcamera.timestamp)";
+  return c;
+}
+
+std::int64_t LibcameraLineTime(const std::string& model, std::int64_t configured_ns) {
+  if (configured_ns >= 0) return configured_ns;
+  const std::string m = Lower(model);
+  if (m == "imx219") return 18'904;  // 3448 pixel clocks per line at 182.4 MHz, every mode of the driver
+  if (m == "imx296") return 0;       // global shutter
+  return -1;
+}
+
+bool RunningOnRaspberryPi() {
+  std::ifstream model("/proc/device-tree/model");
+  std::string text;
+  std::getline(model, text, '\0');
+  return text.find("Raspberry Pi") != std::string::npos;
 }
 
 std::string LibcameraBuildVersion() {

@@ -10,6 +10,11 @@
 //     rotation:      0 | 180    sensor readout orientation (a module mounted upside down)
 //     buffer_count:  2..16      buffers streamed (default: what libcamera proposes for video)
 //     format:        auto | R8 | YUV420    grey source; auto tries R8, then YUV420 (Y plane)
+//     timestamp:     auto | frame-start | exposure-start   what SensorTimestamp marks (frame_timing.h):
+//                    auto = frame-start on CLOCK_MONOTONIC on a Raspberry Pi (its pipeline stamps the CSI
+//                    frame start), else libcamera's documented exposure start on CLOCK_BOOTTIME
+//     line_time_ns:  row time of the rolling shutter; default from the sensor model (imx219 18904,
+//                    imx296 0 = global shutter), else 0 and Describe() says the row times are unknown
 #pragma once
 
 #include <cstddef>
@@ -24,7 +29,18 @@ struct LibcameraOptions {
   int rotation = 0;
   int buffer_count = 0;  // 0: libcamera's proposal
   std::string format = "auto";
+  std::string timestamp = "auto";
+  std::int64_t line_time_ns = -1;  // -1: from the model
 };
+
+// What SensorTimestamp means for this build and platform (pure, so it is tested without a camera).
+// raspberry_pi: the Raspberry Pi pipeline handler (vc4 / pisp) drives the camera.
+StampConversion LibcameraStampConversion(const std::string& timestamp_option, bool raspberry_pi,
+                                         const std::string& libcamera_version);
+// The row time for a sensor model, or the configured one; -1 when neither is known.
+std::int64_t LibcameraLineTime(const std::string& model, std::int64_t configured_ns);
+// True on a Raspberry Pi (/proc/device-tree/model), whose cameras libcamera drives with its rpi pipeline.
+bool RunningOnRaspberryPi();
 
 // Reads settings.backend_options (the `libcamera:` section, may be null); errors name file and key.
 Expected<LibcameraOptions> ParseLibcameraOptions(const CameraSettings& settings);

@@ -1,5 +1,6 @@
 #include "camera/synthetic_camera.h"
 
+#include <poll.h>
 #include <sys/eventfd.h>
 
 #include <algorithm>
@@ -49,7 +50,42 @@ Status ParseSensorKeys(const YamlNode& section, SyntheticSensorConfig* sensor) {
       section.GetInRange("seed", std::int64_t{0}, std::numeric_limits<std::int64_t>::max(), &seed, false));
   sensor->seed = static_cast<std::uint64_t>(seed);
   CAMRIG_RETURN_IF_ERROR(section.GetInRange("buffers", 2, 64, &sensor->buffers, false));
+  CAMRIG_RETURN_IF_ERROR(section.GetInRange("crystal_ppm", -1000.0, 1000.0, &sensor->crystal_ppm, false));
+  CAMRIG_RETURN_IF_ERROR(
+      section.GetInRange("crystal_ppm_spread", 0.0, 1000.0, &sensor->crystal_ppm_spread, false));
+  CAMRIG_RETURN_IF_ERROR(
+      section.GetInRange("control_latency_frames", 1, 4, &sensor->control_latency_frames, false));
+  std::string stamp = std::string(StampEventName(sensor->stamp));
+  CAMRIG_RETURN_IF_ERROR(
+      section.GetChoice("stamp", {"exposure-start", "frame-start", "end-of-frame"}, &stamp, false));
+  sensor->stamp = stamp == "frame-start"    ? StampEvent::kReadoutStart
+                  : stamp == "end-of-frame" ? StampEvent::kReadoutEnd
+                                            : StampEvent::kExposureStart;
+  if (section.Has("external")) {
+    CAMRIG_ASSIGN_OR_RETURN(YamlNode external, section.Child("external"));
+    if (!external.IsMap()) return external.ErrorAt("", "expected a mapping");
+    CAMRIG_RETURN_IF_ERROR(
+        external.CheckKnownKeys({"bus_path", "line", "latency_ns", "drop_pulses", "extra_frames"}));
+    auto& e = sensor->external;
+    CAMRIG_RETURN_IF_ERROR(external.GetOptional("bus_path", &e.bus_path));
+    CAMRIG_RETURN_IF_ERROR(external.GetOptional("line", &e.line));
+    CAMRIG_RETURN_IF_ERROR(
+        external.GetInRange("latency_ns", Nanos{0}, 10 * kNanosPerMilli, &e.latency_ns, false));
+    for (const char* key : {"drop_pulses", "extra_frames"}) {
+      std::vector<double> values;
+      if (external.Has(key)) CAMRIG_RETURN_IF_ERROR(external.Get(key, &values));
+      auto& out = std::string(key) == "drop_pulses" ? e.drop_pulses : e.extra_frames;
+      for (double v : values) {
+        if (v < 0 || v != std::floor(v)) return external.ErrorAt(key, "expected pulse indices >= 0");
+        out.push_back(static_cast<std::int64_t>(v));
+      }
+    }
+  }
   return OkStatus();
+}
+
+bool Contains(const std::vector<std::int64_t>& values, std::int64_t v) {
+  return std::find(values.begin(), values.end(), v) != values.end();
 }
 
 }  // namespace
@@ -63,10 +99,29 @@ Status ParseSyntheticConfig(const CameraSettings& settings, SyntheticCameraConfi
   SyntheticCameraConfig config;
   if (section.raw().IsDefined() && !section.raw().IsNull()) {
     if (!section.IsMap()) return section.ErrorAt("", "expected a mapping");
-    CAMRIG_RETURN_IF_ERROR(
-        section.CheckKnownKeys({"scene", "board", "board_margin_mm", "speckle", "displacement", "intrinsics",
-                                "pose", "noise_sigma", "blur_sigma_px", "background", "bit_depth", "phase_ns",
-                                "jitter_ns", "line_time_ns", "vblank_lines", "epoch_ns", "seed", "buffers"}));
+    CAMRIG_RETURN_IF_ERROR(section.CheckKnownKeys({"scene",
+                                                   "board",
+                                                   "board_margin_mm",
+                                                   "speckle",
+                                                   "displacement",
+                                                   "intrinsics",
+                                                   "pose",
+                                                   "noise_sigma",
+                                                   "blur_sigma_px",
+                                                   "background",
+                                                   "bit_depth",
+                                                   "phase_ns",
+                                                   "jitter_ns",
+                                                   "line_time_ns",
+                                                   "vblank_lines",
+                                                   "epoch_ns",
+                                                   "seed",
+                                                   "buffers",
+                                                   "crystal_ppm",
+                                                   "crystal_ppm_spread",
+                                                   "control_latency_frames",
+                                                   "stamp",
+                                                   "external"}));
     CAMRIG_RETURN_IF_ERROR(ParseSensorKeys(section, &config.sensor));
   }
   CAMRIG_RETURN_IF_ERROR(ParseSceneConfig(section, settings.width, settings.height, &config.scene));
@@ -118,6 +173,16 @@ Expected<std::unique_ptr<SyntheticCamera>> SyntheticCamera::Create(const CameraS
   const int fd = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (fd < 0) return SystemError("synthetic camera: eventfd", errno);
   camera->event_fd_.reset(fd);
+  const int stop_fd = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (stop_fd < 0) return SystemError("synthetic camera: eventfd", errno);
+  camera->stop_fd_.reset(stop_fd);
+  const SyntheticSensorConfig& sensor = camera->config_.sensor;
+  camera->crystal_ppm_ = sensor.crystal_ppm;
+  if (sensor.crystal_ppm_spread > 0) {
+    std::mt19937_64 rng(sensor.seed ^ 0x9e3779b97f4a7c15ULL);
+    camera->crystal_ppm_ =
+        std::uniform_real_distribution<double>(-sensor.crystal_ppm_spread, sensor.crystal_ppm_spread)(rng);
+  }
   camera->frame_duration_ =
       camera->QuantiseFrameDuration(static_cast<Nanos>(std::llround(kNanosPerSecond / settings.frame_rate)));
   return camera;
@@ -138,8 +203,65 @@ Expected<Nanos> SyntheticCamera::SetFrameDuration(Nanos requested) {
   if (requested <= 0) return Error(Errc::kInvalidArgument, "frame duration must be > 0");
   const Nanos applied = QuantiseFrameDuration(requested);
   std::lock_guard lock(mutex_);
-  frame_duration_ = applied;
+  if (state_ != State::kStreaming) {
+    frame_duration_ = applied;
+    pending_durations_.clear();
+  } else {
+    // As a sensor's registers: latched during frame k, in effect for frame k + latency.
+    const std::uint64_t from =
+        exposing_sequence_ + static_cast<std::uint64_t>(config_.sensor.control_latency_frames);
+    while (!pending_durations_.empty() && pending_durations_.back().first >= from)
+      pending_durations_.pop_back();
+    pending_durations_.emplace_back(from, applied);
+  }
   return applied;
+}
+
+Nanos SyntheticCamera::Scaled(Nanos nominal) const {
+  return nominal + static_cast<Nanos>(std::llround(static_cast<double>(nominal) * crystal_ppm_ * 1e-6));
+}
+
+StampConversion SyntheticCamera::stamp_conversion() const {
+  StampConversion c;
+  c.event = config_.sensor.stamp;
+  c.clock = StampClock::kMonotonic;
+  c.source = "synthetic sensor, camera.synthetic.stamp";
+  return c;
+}
+
+Status SyntheticCamera::EnableExternalTrigger(bool enable) {
+  std::lock_guard lock(mutex_);
+  if (state_ != State::kConfigured)
+    return Error(Errc::kWrongState, "synthetic camera: external trigger set while streaming");
+  if (!enable) {
+    external_ = false;
+    xtr_.reset();
+    return OkStatus();
+  }
+  const auto& e = config_.sensor.external;
+  if (e.bus_path.empty()) {
+    return Error(Errc::kInvalidArgument,
+                 "synthetic camera: external trigger needs camera.synthetic.external.bus_path (the fake-bus "
+                 "line wired to the sensor's XTR pad)");
+  }
+  LineConfig line;
+  line.backend = "fake";
+  line.bus_path = e.bus_path;
+  line.line = e.line;
+  line.edge = EdgeSelect::kBoth;
+  auto source = OpenEdgeSource(line);
+  if (!source.ok()) return std::move(source).error().WithContext("synthetic camera XTR input");
+  xtr_ = std::move(*source);
+  external_ = true;
+  return OkStatus();
+}
+
+Nanos SyntheticCamera::TrueExposureStart(std::uint64_t sequence) const {
+  std::lock_guard lock(mutex_);
+  for (const auto& [seq, start] : truth_) {
+    if (seq == sequence) return start;
+  }
+  return 0;
 }
 
 Camera::State SyntheticCamera::state() const {
@@ -173,7 +295,11 @@ std::string SyntheticCamera::Describe() const {
                 static_cast<long long>(frame_duration_),
                 static_cast<long long>(frame_duration_ / config_.sensor.line_time_ns),
                 static_cast<long long>(config_.sensor.line_time_ns));
-  return std::string(text) + (settings_.id.empty() ? "" : ", id " + settings_.id);
+  char crystal[96];
+  std::snprintf(crystal, sizeof(crystal), ", crystal %+.1f ppm, control latency %d frames", crystal_ppm_,
+                config_.sensor.control_latency_frames);
+  return std::string(text) + crystal + (external_ ? ", EXTERNAL trigger (XTR)" : "") + ", " +
+         DescribeConversion(stamp_conversion()) + (settings_.id.empty() ? "" : ", id " + settings_.id);
 }
 
 Status SyntheticCamera::Start() {
@@ -193,8 +319,15 @@ Status SyntheticCamera::Start() {
   lent_.clear();
   free_buffers_.assign(static_cast<std::size_t>(config_.sensor.buffers), cv::Mat());
   stop_requested_ = false;
+  pending_durations_.clear();
+  truth_.clear();
+  exposing_sequence_ = 0;
   state_ = State::kStreaming;
-  sensor_ = std::thread([this, now] { SensorLoop(now); });
+  if (external_) {
+    sensor_ = std::thread([this] { ExternalLoop(); });
+  } else {
+    sensor_ = std::thread([this, now] { SensorLoop(now); });
+  }
   return OkStatus();
 }
 
@@ -205,12 +338,15 @@ Status SyntheticCamera::Stop() {
       return Error(Errc::kWrongState, "synthetic camera: Stop() while not streaming");
     stop_requested_ = true;
   }
+  const std::uint64_t one = 1;
+  (void)!write(stop_fd_.get(), &one, sizeof(one));
   wake_.notify_all();
   sensor_.join();
   std::lock_guard lock(mutex_);
   queued_.clear();
   std::uint64_t counter = 0;
   (void)!read(event_fd_.get(), &counter, sizeof(counter));  // clear the readable state
+  (void)!read(stop_fd_.get(), &counter, sizeof(counter));
   state_ = State::kConfigured;
   return OkStatus();
 }
@@ -249,65 +385,125 @@ void SyntheticCamera::SensorLoop(Nanos start_time) {
     Nanos duration = 0;
     {
       std::lock_guard lock(mutex_);
+      while (!pending_durations_.empty() && pending_durations_.front().first <= sequence) {
+        frame_duration_ = pending_durations_.front().second;
+        pending_durations_.pop_front();
+      }
       duration = frame_duration_;
+      exposing_sequence_ = sequence;
     }
     Nanos timestamp = next_nominal;
     if (config_.sensor.jitter_ns > 0) timestamp += static_cast<Nanos>(std::llround(jitter(rng)));
     timestamp = std::max(timestamp, last_timestamp + 1);
     last_timestamp = timestamp;
-
-    // Wait for the end of the exposure, or for Stop().
-    cv::Mat buffer;
-    bool have_buffer = false;
-    {
-      std::unique_lock lock(mutex_);
-      const auto deadline =
-          std::chrono::steady_clock::time_point(std::chrono::nanoseconds(timestamp + exposure));
-      if (wake_.wait_until(lock, deadline, [this] { return stop_requested_; })) return;
-      if (!free_buffers_.empty()) {
-        buffer = std::move(free_buffers_.back());
-        free_buffers_.pop_back();
-        have_buffer = true;
-      } else if (!queued_.empty()) {
-        // Pool exhausted: overwrite the oldest undelivered frame.
-        buffer = std::move(queued_.front().image);
-        queued_.pop_front();
-        ++dropped_;
-        have_buffer = true;
-      } else {
-        // Every buffer is still held by the consumer: the sensor has nowhere to write this frame.
-        ++dropped_;
-      }
-    }
-    if (have_buffer) {
-      Frame frame;
-      frame.metadata.sequence = sequence;
-      frame.metadata.sensor_timestamp = timestamp;
-      frame.metadata.exposure_us = settings_.exposure_us;
-      frame.metadata.analogue_gain = settings_.analogue_gain;
-      frame.metadata.frame_duration = duration;
-      const Status rendered =
-          source_->Render(timestamp - epoch_, config_.sensor.seed * 1'000'003ULL + sequence, &buffer);
-      std::lock_guard lock(mutex_);
-      if (rendered.ok()) {
-        frame.image = std::move(buffer);
-        queued_.push_back(std::move(frame));
-      } else {
-        ++dropped_;
-        free_buffers_.push_back(std::move(buffer));
-      }
-    }
-    const std::uint64_t one = 1;
-    (void)!write(event_fd_.get(), &one, sizeof(one));
+    if (!Deliver(sequence, timestamp, exposure, duration)) return;
     ++sequence;
-    next_nominal += duration;
+    next_nominal += Scaled(duration);  // the sensor times its frame with its own (erring) crystal
     // A sensor that fell more than a frame behind skips the frames it could not deliver.
     const Nanos now = MonotonicNow();
     while (next_nominal + duration + exposure < now) {
-      next_nominal += duration;
+      next_nominal += Scaled(duration);
       ++sequence;
       std::lock_guard lock(mutex_);
       ++dropped_;
+    }
+  }
+}
+
+bool SyntheticCamera::Deliver(std::uint64_t sequence, Nanos exposure_start, Nanos exposure, Nanos duration) {
+  const Nanos line = Scaled(config_.sensor.line_time_ns);
+  const Nanos readout_end = exposure_start + exposure + static_cast<Nanos>(settings_.height) * line;
+  cv::Mat buffer;
+  bool have_buffer = false;
+  {
+    // Wait for the last row's readout, or for Stop().
+    std::unique_lock lock(mutex_);
+    truth_.emplace_back(sequence, exposure_start);
+    if (truth_.size() > 64) truth_.pop_front();
+    const auto deadline = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(readout_end));
+    if (wake_.wait_until(lock, deadline, [this] { return stop_requested_; })) return false;
+    if (!free_buffers_.empty()) {
+      buffer = std::move(free_buffers_.back());
+      free_buffers_.pop_back();
+      have_buffer = true;
+    } else if (!queued_.empty()) {
+      // Pool exhausted: overwrite the oldest undelivered frame.
+      buffer = std::move(queued_.front().image);
+      queued_.pop_front();
+      ++dropped_;
+      have_buffer = true;
+    } else {
+      // Every buffer is still held by the consumer: the sensor has nowhere to write this frame.
+      ++dropped_;
+    }
+  }
+  if (have_buffer) {
+    // The raw stamp the configured source would give, converted back as a backend does.
+    const Nanos raw = config_.sensor.stamp == StampEvent::kReadoutStart ? exposure_start + exposure
+                      : config_.sensor.stamp == StampEvent::kReadoutEnd ? readout_end
+                                                                        : exposure_start;
+    Frame frame;
+    frame.metadata.sequence = sequence;
+    auto timing = ConvertFrameStamp(raw, stamp_conversion(), exposure, config_.sensor.line_time_ns,
+                                    settings_.height, 0);
+    frame.metadata.SetTiming(timing.ok() ? *timing : FrameTiming{});
+    frame.metadata.exposure_us = exposure / kNanosPerMicro;
+    frame.metadata.analogue_gain = settings_.analogue_gain;
+    frame.metadata.frame_duration = duration;
+    const Status rendered = source_->Render(frame.metadata.sensor_timestamp - epoch_,
+                                            config_.sensor.seed * 1'000'003ULL + sequence, &buffer);
+    std::lock_guard lock(mutex_);
+    if (rendered.ok()) {
+      frame.image = std::move(buffer);
+      queued_.push_back(std::move(frame));
+    } else {
+      ++dropped_;
+      free_buffers_.push_back(std::move(buffer));
+    }
+  }
+  const std::uint64_t one = 1;
+  (void)!write(event_fd_.get(), &one, sizeof(one));
+  return true;
+}
+
+// External trigger: each pulse (leading edge .. trailing edge on the XTR line) exposes one frame,
+// starting latency_ns after the leading edge, for the pulse width + 14.26 us.
+void SyntheticCamera::ExternalLoop() {
+  const auto& e = config_.sensor.external;
+  std::uint64_t sequence = 0;
+  std::int64_t pulse = -1;
+  Nanos leading = 0;
+  bool in_pulse = false;
+  std::vector<EdgeEvent> events;
+  for (;;) {
+    pollfd fds[2] = {{stop_fd_.get(), POLLIN, 0}, {xtr_->fd(), POLLIN, 0}};
+    if (poll(fds, 2, 100) < 0 && errno != EINTR) return;
+    if (fds[0].revents & POLLIN) return;
+    if (!(fds[1].revents & POLLIN)) continue;
+    events.clear();
+    if (!xtr_->ReadEvents(&events).ok()) return;
+    for (const EdgeEvent& edge : events) {
+      if (edge.edge == Edge::kRising) {
+        in_pulse = true;
+        leading = edge.timestamp;
+        ++pulse;
+        continue;
+      }
+      if (!in_pulse) continue;
+      in_pulse = false;
+      const Nanos width = edge.timestamp - leading;
+      const Nanos exposure = width + kXtrExposureOffsetNs;
+      {
+        std::lock_guard lock(mutex_);
+        exposing_sequence_ = sequence;
+      }
+      if (!Contains(e.drop_pulses, pulse)) {
+        if (!Deliver(sequence++, leading + e.latency_ns, exposure, 0)) return;
+      }
+      if (Contains(e.extra_frames, pulse)) {
+        // A glitch the trigger input never reported: a frame without a pulse.
+        if (!Deliver(sequence++, edge.timestamp + width / 2 + kNanosPerMilli, exposure, 0)) return;
+      }
     }
   }
 }

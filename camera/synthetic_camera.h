@@ -46,6 +46,25 @@
 //                               #   (give cameras on one machine the same value to see the same motion)
 //     seed: 1                   # noise and timing jitter (the sand has its own speckle.seed)
 //     buffers: 4                # buffer pool size, >= 2
+//     crystal_ppm: 0            # the sensor's clock error: every duration it times (frame, line) is
+//                               #   (1 + ppm * 1e-6) times its nominal value, as a real crystal's
+//     crystal_ppm_spread: 0     # > 0: crystal_ppm drawn uniformly in +-spread from `seed` instead
+//     control_latency_frames: 2 # a SetFrameDuration made while frame k exposes sets frame k+latency's
+//                               #   duration (1..4; IMX219 on a Pi: 2)
+//     stamp: exposure-start     # what the raw stamp marks, as real sources do: exposure-start |
+//                               #   frame-start (first-row readout start, Raspberry Pi) | end-of-frame
+//                               #   (V4L2 EOF); the backend converts it back through frame_timing.h
+//     external:                 # camera.sync: external — the XTR pad wired to a fake-bus line
+//       bus_path: /run/camrig/bus   # default: the node's trigger line (set by the node)
+//       line: trigger
+//       latency_ns: 5000        #   fixed delay from the pulse's leading edge to the exposure start
+//       drop_pulses: []         #   pulse indices (0-based) the sensor ignores (tests: pulse w/o frame)
+//       extra_frames: []        #   pulse indices after which the sensor exposes one extra frame
+//                               #   (half a pulse width plus 1 ms later; tests: frame w/o pulse)
+// Rolling shutter: row r of a frame exposes line_time_ns * r after row 0; a frame is delivered once its
+// last row is read out (exposure start + exposure + height * line time). In external mode the XTR rule
+// of the IMX296 applies: exposure = pulse width (leading to trailing edge) + 14.26 us; free-running
+// settings (frame rate, frame duration control) do not apply.
 #pragma once
 
 #include <condition_variable>
@@ -60,6 +79,7 @@
 
 #include "camera/camera.h"
 #include "common/unique_fd.h"
+#include "gpio/gpio.h"
 #include "render/scene_config.h"
 #include "render/streaming_renderer.h"
 
@@ -73,7 +93,21 @@ struct SyntheticSensorConfig {
   std::optional<Nanos> epoch_ns;  // nullopt: scene time 0 at Start()
   std::uint64_t seed = 1;
   int buffers = 4;
+  double crystal_ppm = 0;
+  double crystal_ppm_spread = 0;
+  int control_latency_frames = 2;
+  StampEvent stamp = StampEvent::kExposureStart;
+  struct External {
+    std::string bus_path;  // empty: not configured (the node fills in its trigger line)
+    std::string line = "trigger";
+    Nanos latency_ns = 5000;
+    std::vector<std::int64_t> drop_pulses;
+    std::vector<std::int64_t> extra_frames;
+  } external;
 };
+
+// IMX296 external trigger: exposure = low time of the XTR pulse + this (Raspberry Pi camera docs).
+constexpr Nanos kXtrExposureOffsetNs = 14'260;
 
 struct SyntheticCameraConfig {
   SceneConfig scene;
@@ -113,6 +147,8 @@ class SyntheticCamera final : public Camera {
   int fd() const override { return event_fd_.get(); }
   Status DequeueFrames(std::vector<Frame>* out) override;
   Expected<Nanos> SetFrameDuration(Nanos requested) override;
+  StampConversion stamp_conversion() const override;
+  Status EnableExternalTrigger(bool enable) override;
   State state() const override;
   std::string Describe() const override;
 
@@ -123,11 +159,20 @@ class SyntheticCamera final : public Camera {
   Nanos frame_duration() const;
   // Frames the sensor produced but nobody dequeued (overwritten, or skipped while rendering late).
   std::uint64_t dropped_frames() const;
+  // The crystal error in use (ppm) and the true first-row exposure start of a frame (by sequence; 0 if
+  // it is no longer remembered): the truth the timing conversions are tested against.
+  double crystal_ppm() const { return crystal_ppm_; }
+  Nanos TrueExposureStart(std::uint64_t sequence) const;
+  Nanos line_time() const { return config_.sensor.line_time_ns; }
 
  private:
   SyntheticCamera() = default;
   Nanos QuantiseFrameDuration(Nanos requested) const;
   void SensorLoop(Nanos start_time);
+  void ExternalLoop();
+  // Delivers one exposed frame (waits for its readout, renders, queues). False: stop requested.
+  bool Deliver(std::uint64_t sequence, Nanos exposure_start, Nanos exposure, Nanos duration);
+  Nanos Scaled(Nanos nominal) const;
 
   CameraSettings settings_;
   SyntheticCameraConfig config_;
@@ -139,6 +184,14 @@ class SyntheticCamera final : public Camera {
   State state_ = State::kConfigured;
   bool stop_requested_ = false;
   Nanos frame_duration_ = 0;
+  // Frame-duration requests not yet in effect: (first sequence they apply to, duration).
+  std::deque<std::pair<std::uint64_t, Nanos>> pending_durations_;
+  std::uint64_t exposing_sequence_ = 0;                // the frame exposing now (or the last one that did)
+  std::deque<std::pair<std::uint64_t, Nanos>> truth_;  // (sequence, true exposure start), recent
+  double crystal_ppm_ = 0;
+  bool external_ = false;
+  std::unique_ptr<EdgeSource> xtr_;
+  UniqueFd stop_fd_;
   Nanos epoch_ = 0;
   Nanos phase_ = 0;
   std::uint64_t dropped_ = 0;

@@ -92,7 +92,8 @@ class V4l2Camera final : public Camera {
   Status DequeueFrames(std::vector<Frame>* out) override;
   Expected<Nanos> SetFrameDuration(Nanos requested) override;
   State state() const override { return state_; }
-  std::string Describe() const override { return description_; }
+  std::string Describe() const override;
+  StampConversion stamp_conversion() const override { return conversion_; }
 
  private:
   Status OpenDevice(const std::string& path);
@@ -122,6 +123,9 @@ class V4l2Camera final : public Camera {
   std::int64_t exposure_us_ = 0;  // as applied; 0 when the device keeps its own exposure
   std::string exposure_text_;
   std::string description_;
+  StampConversion conversion_;
+  std::int64_t line_time_ns_ = -1;
+  bool conversion_known_ = false;  // set from the first buffer's flags
   std::string driver_;
   std::string card_;
 };
@@ -338,6 +342,7 @@ Status V4l2Camera::Open(const CameraSettings& settings, const V4l2Options& optio
     text << "device's own frame rate";
   }
   text << ", " << exposure_text_;
+  line_time_ns_ = options.line_time_ns;
   description_ = text.str();
   return OkStatus();
 }
@@ -400,14 +405,28 @@ Status V4l2Camera::DequeueFrames(std::vector<Frame>* out) {
     }
     Frame frame;
     frame.metadata.sequence = buffer.sequence;
-    // Only monotonic kernel stamps compare with GPIO edge times; otherwise fall back to now.
-    if ((buffer.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
-      frame.metadata.sensor_timestamp = static_cast<Nanos>(buffer.timestamp.tv_sec) * kNanosPerSecond +
-                                        buffer.timestamp.tv_usec * kNanosPerMicro;
-    } else {
-      frame.metadata.sensor_timestamp = MonotonicNow();
+    // Only monotonic kernel stamps compare with GPIO edge times; otherwise the dequeue time, marked so.
+    const StampConversion conversion = V4l2StampConversion(buffer.flags, driver_);
+    if (!conversion_known_ || conversion.event != conversion_.event) {
+      if (!conversion.exposure_known()) spdlog::warn("v4l2: {}: {}", path_, DescribeConversion(conversion));
+      conversion_ = conversion;
+      conversion_known_ = true;
     }
     frame.metadata.exposure_us = exposure_us_;
+    if (conversion.exposure_known()) {
+      const Nanos raw = static_cast<Nanos>(buffer.timestamp.tv_sec) * kNanosPerSecond +
+                        buffer.timestamp.tv_usec * kNanosPerMicro;
+      const Nanos line = line_time_ns_ >= 0    ? line_time_ns_
+                         : frame_duration_ > 0 ? frame_duration_ / std::max(1, height_)
+                                               : 0;
+      auto timing = ConvertFrameStamp(raw, conversion, exposure_us_ * kNanosPerMicro, line, height_, 0);
+      if (timing.ok()) frame.metadata.SetTiming(*timing);
+    } else {
+      FrameTiming t;
+      t.exposure_start = t.exposure_end = MonotonicNow();
+      t.rows = std::max(1, height_);
+      frame.metadata.SetTiming(t);
+    }
     frame.metadata.analogue_gain = 1.0;
     frame.metadata.frame_duration = frame_duration_;
     void* data = buffers_[buffer.index].start;
@@ -448,6 +467,34 @@ void V4l2Camera::Close() {
 
 }  // namespace
 
+std::string V4l2Camera::Describe() const {
+  std::string text = description_ + ", ";
+  text += conversion_known_ ? DescribeConversion(conversion_)
+                            : std::string("stamps: from each buffer's flags (none dequeued yet)");
+  text += line_time_ns_ >= 0 ? ", line time " + std::to_string(line_time_ns_) + " ns"
+                             : ", line time estimated as frame period / height";
+  return text;
+}
+
+StampConversion V4l2StampConversion(std::uint32_t flags, const std::string& driver) {
+  StampConversion c;
+  c.clock = StampClock::kMonotonic;
+  if ((flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) != V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
+    c.event = StampEvent::kDequeue;
+    c.source = "v4l2 " + driver + ": buffer timestamps are not CLOCK_MONOTONIC (flags 0x" + [&] {
+      char hex[16];
+      std::snprintf(hex, sizeof hex, "%x", flags & V4L2_BUF_FLAG_TIMESTAMP_MASK);
+      return std::string(hex);
+    }() + ")";
+    return c;
+  }
+  const bool soe = (flags & V4L2_BUF_FLAG_TSTAMP_SRC_MASK) == V4L2_BUF_FLAG_TSTAMP_SRC_SOE;
+  c.event = soe ? StampEvent::kExposureStart : StampEvent::kReadoutEnd;
+  c.source = "v4l2 " + driver + ": V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC, " +
+             (soe ? "V4L2_BUF_FLAG_TSTAMP_SRC_SOE" : "V4L2_BUF_FLAG_TSTAMP_SRC_EOF");
+  return c;
+}
+
 std::string FourccToString(std::uint32_t fourcc) {
   std::string text;
   for (int shift = 0; shift < 32; shift += 8) {
@@ -481,7 +528,9 @@ Expected<V4l2Options> ParseV4l2Options(const CameraSettings& settings) {
   YamlNode node(settings.backend_options, settings.config_path.empty() ? "camera.v4l2" : settings.config_path,
                 std::make_shared<const std::string>(settings.config_file));
   if (!node.IsMap()) return node.ErrorAt("", "expected a mapping");
-  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"buffer_count", "format", "gain"}));
+  CAMRIG_RETURN_IF_ERROR(node.CheckKnownKeys({"buffer_count", "format", "gain", "line_time_ns"}));
+  CAMRIG_RETURN_IF_ERROR(node.GetInRange("line_time_ns", std::int64_t{0}, std::int64_t{1'000'000},
+                                         &options.line_time_ns, false));
   CAMRIG_RETURN_IF_ERROR(node.GetInRange("buffer_count", 2, 32, &options.buffer_count, false));
   CAMRIG_RETURN_IF_ERROR(node.GetChoice("format", {"auto", "GREY", "Y16", "YUYV"}, &options.format, false));
   if (node.Has("gain")) {

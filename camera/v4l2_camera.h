@@ -8,6 +8,13 @@
 //     buffer_count: 2..32      MMAP buffers (default 4)
 //     format:       auto | GREY | Y16 | YUYV    auto takes the first of those the device offers
 //     gain:         integer    V4L2_CID_GAIN in the device's own units (absent: left as is)
+//     line_time_ns: integer    row time of the rolling shutter; absent: estimated as frame period /
+//                              height (an upper bound: readout over the whole frame), said in Describe()
+//
+// Timestamps follow each buffer's flags (frame_timing.h, V4l2StampConversion): SOE = exposure start,
+// EOF (the default value 0) = end of frame, converted with the line time; only CLOCK_MONOTONIC stamps
+// are used. A device whose stamps are not monotonic gets the dequeue time, and its frames say so
+// (StampEvent::kDequeue): the node does not claim synchronised exposures for it.
 //
 // fd() is the device node: POLLIN while a filled buffer waits. Poll it only while streaming (V4L2
 // reports POLLERR on a device that is not streaming).
@@ -26,7 +33,12 @@ struct V4l2Options {
   int buffer_count = 4;
   std::string format = "auto";
   std::optional<std::int64_t> gain;
+  std::int64_t line_time_ns = -1;  // -1: estimate
 };
+
+// What a buffer's stamp marks, from v4l2_buffer.flags (V4L2_BUF_FLAG_TIMESTAMP_MASK and
+// V4L2_BUF_FLAG_TSTAMP_SRC_MASK; Documentation/userspace-api/media/v4l/buffer.rst).
+StampConversion V4l2StampConversion(std::uint32_t buffer_flags, const std::string& driver);
 
 // Reads settings.backend_options (the `v4l2:` section, may be null); errors name file and key.
 Expected<V4l2Options> ParseV4l2Options(const CameraSettings& settings);

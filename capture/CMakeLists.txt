@@ -2,7 +2,7 @@
 # selection, encoders, storage guard and spool, writer threads, control API) — unit-tested alone.
 camrig_add_library(camrig_capture_core
   SOURCES name_template.cpp frame_selector.cpp frame_writer.cpp frame_sink.cpp writer_pool.cpp
-          control_request.cpp control_server.cpp http_limits.cpp frame_preview.cpp node_metrics.cpp
+          control_request.cpp control_server.cpp http_limits.cpp frame_preview.cpp node_metrics.cpp phase_lock.cpp
   PUBLIC_DEPS camrig_common camrig_codec ${OpenCV_LIBS} nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE_DEPS PkgConfig::HTTPLIB)
 
@@ -12,7 +12,7 @@ if(NOT TARGET camrig_gpio OR NOT TARGET camrig_camera)
   return()
 endif()
 camrig_add_library(camrig_capture
-  SOURCES node_config.cpp node_daemon.cpp environment_check.cpp rig_budget.cpp
+  SOURCES node_config.cpp node_daemon.cpp environment_check.cpp rig_budget.cpp sync_report.cpp
   PUBLIC_DEPS camrig_capture_core camrig_gpio camrig_camera)
 target_compile_definitions(camrig_capture PRIVATE CAMRIG_VERSION="${PROJECT_VERSION}")
 

@@ -4,6 +4,11 @@
 
 namespace camrig {
 
+Nanos SelectBeforeEdge(const std::string& sync_mode, Nanos frame_duration, Nanos align_offset) {
+  if (sync_mode != "phase-lock") return 0;
+  return frame_duration / 2 + align_offset;
+}
+
 FrameSelector::FrameSelector(const FrameSelectorOptions& options) : options_(options) {
   if (options_.history_frames == 0) options_.history_frames = 1;
   if (options_.burst_frames < 1) options_.burst_frames = 1;
@@ -42,7 +47,7 @@ FrameSelector::EdgeOutcome FrameSelector::OnEdge(const EdgeEvent& edge, std::vec
   run.edge = edge;
   run.deadline = edge.timestamp + options_.max_frame_wait;
   runs_.push_back(run);
-  if (have_evicted_ && evicted_timestamp_ >= edge.timestamp) {
+  if (have_evicted_ && evicted_timestamp_ >= edge.timestamp - options_.select_before_edge) {
     // The frame this edge selects has already left the history: say so rather than keep a later one.
     Finish(runs_.back(), FrameDecision::Kind::kTriggerFailed,
            "edge read after its frame left the history of " + std::to_string(history_.size()) + " frames",
@@ -72,9 +77,10 @@ void FrameSelector::OnFrame(const FrameMetadata& frame, std::vector<FrameDecisio
 }
 
 void FrameSelector::Apply(Run& run, const FrameMetadata& frame, std::vector<FrameDecision>* out) {
-  if (run.finished || frame.sensor_timestamp < run.edge.timestamp) return;
+  if (run.finished || frame.sensor_timestamp < run.edge.timestamp - options_.select_before_edge) return;
   if (run.have_last && frame.sequence <= run.last_sequence) return;  // already decided for this run
-  if (options_.mode == CaptureMode::kGate && run.closed && frame.sensor_timestamp >= run.close_timestamp) {
+  if (options_.mode == CaptureMode::kGate && run.closed &&
+      frame.sensor_timestamp >= run.close_timestamp - options_.select_before_edge) {
     Finish(run, FrameDecision::Kind::kTriggerDone, "", false, out);
     return;
   }

@@ -1,7 +1,10 @@
 // Which camera frames a trigger keeps. Pure logic over edge and frame timestamps (no I/O), so it is
 // unit-tested with synthetic timestamps.
 //
-//   still: each accepted edge keeps the first frame whose sensor timestamp is >= the edge's;
+//   still: each accepted edge keeps the first frame whose sensor timestamp (first-row exposure start)
+//          is >= the edge's minus select_before_edge (0: the first frame exposed after the edge;
+//          phase-lock: half a frame plus the alignment offset, i.e. the frame whose aligned point is
+//          nearest the edge — camera.sync decides, see SelectBeforeEdge());
 //   burst: that frame and the next burst_frames - 1;
 //   gate:  every frame from the rising edge until the falling edge (falling edges sooner than
 //          gate_min_open after the opening are contact bounce and are ignored).
@@ -31,7 +34,12 @@ struct FrameSelectorOptions {
   Nanos max_frame_wait = 1000 * kNanosPerMilli;
   Nanos gate_min_open = 0;
   std::size_t history_frames = 4;
+  Nanos select_before_edge = 0;
 };
+
+// select_before_edge per sync mode: free and external keep the first frame exposed after the edge;
+// phase-lock keeps the frame whose aligned point (exposure start + align_offset) is nearest the edge.
+Nanos SelectBeforeEdge(const std::string& sync_mode, Nanos frame_duration, Nanos align_offset);
 
 struct FrameDecision {
   enum class Kind {

@@ -160,6 +160,12 @@ Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageForm
   return FrameEncoder(options).Encode(image);
 }
 
+nlohmann::json FrameTimingJson(const FrameTiming& t) {
+  return {{"start_ns", t.exposure_start},           {"end_ns", t.exposure_end},
+          {"line_time_ns", t.line_time},            {"rows", t.rows},
+          {"first_row_mid_ns", t.first_row_midpoint()}, {"last_row_mid_ns", t.last_row_midpoint()}};
+}
+
 nlohmann::json SidecarJson(const FrameRecord& r, bool spooled, const CounterValues& counters) {
   return {
       {"camrig_sidecar", 1},
@@ -180,6 +186,8 @@ nlohmann::json SidecarJson(const FrameRecord& r, bool spooled, const CounterValu
       {"exposure_us", r.metadata.exposure_us},
       {"analogue_gain", r.metadata.analogue_gain},
       {"frame_duration_ns", r.metadata.frame_duration},
+      {"exposure", FrameTimingJson(r.metadata.timing)},
+      {"sync", r.sync.is_null() ? nlohmann::json::object() : r.sync},
       {"width", r.image.cols},
       {"height", r.image.rows},
       {"bit_depth", r.image.depth() == CV_16U ? 16 : 8},

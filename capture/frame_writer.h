@@ -36,6 +36,8 @@ struct FrameRecord {
   Nanos edge_realtime = 0;
   Nanos sensor_realtime = 0;
   FrameMetadata metadata;
+  // The frame's sync facts (capture/sync_report.h): mode, lock state, measured phase error.
+  nlohmann::json sync;
 
   cv::Mat image;  // owned copy (CV_8UC1 or CV_16UC1)
 
@@ -87,6 +89,9 @@ Expected<std::vector<unsigned char>> EncodeImage(const cv::Mat& image, ImageForm
                                                  int png_compression);
 // Binary PGM (P5): maxval 255 or 65535 (16-bit samples big-endian, as the format requires).
 Expected<std::vector<unsigned char>> EncodePgm(const cv::Mat& image);
+
+// The timing contract of a frame (camera/frame_timing.h), CLOCK_MONOTONIC ns, as sidecars carry it.
+nlohmann::json FrameTimingJson(const FrameTiming& timing);
 
 // The sidecar of a frame that was written to storage (spooled = false) or to the spool.
 nlohmann::json SidecarJson(const FrameRecord& record, bool spooled, const CounterValues& counters);

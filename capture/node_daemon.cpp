@@ -11,6 +11,7 @@
 #include <cmath>
 
 #include "capture/name_template.h"
+#include "capture/sync_report.h"
 #include "common/atomic_file.h"
 
 #ifndef CAMRIG_VERSION
@@ -567,6 +568,7 @@ void NodeDaemon::SubmitManifest(bool stopped) {
                              {"frames_saved", c.saved},
                              {"next_frame_index", next_frame_index_},
                              {"cut_triggers", cut_triggers_},
+                             {"timing", TimingJson()},
                              {"version", CamrigVersion()}};
   writers_.SubmitManifest(session_, config_.camera_id, manifest.dump(2) + "\n");
 }
@@ -603,6 +605,7 @@ nlohmann::json NodeDaemon::StatusJson() {
             {"conflicts", spool.conflicts}}},
           {"counters", CountersToJson(counters_.Snapshot())},
           {"queue_depth", writers_.queue_depth()},
+          {"timing", TimingJson()},
           {"trigger_level", level},
           {"camera",
            {{"description", camera_ ? camera_->Describe() : ""},
@@ -638,6 +641,11 @@ std::string NodeDaemon::MetricsText() {
   m.uptime_seconds = static_cast<double>(MonotonicNow() - started_) / 1e9;
   m.edge_latency = &edge_latency_;
   return RenderPrometheus(m);
+}
+
+nlohmann::json NodeDaemon::TimingJson() const {
+  if (!camera_ || !edges_source_) return nullptr;
+  return TimingFactsJson(CollectTimingFacts(*camera_, *edges_source_), counters_.missed_edges.load());
 }
 
 std::string NodeDaemon::StatusLine() const {

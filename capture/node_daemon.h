@@ -100,6 +100,7 @@ class NodeDaemon {
   std::string MetricsText();
   ControlReply ArmSession(ControlRequest& request, const std::string& name);
   ControlReply StopSession(ControlRequest& request);
+  nlohmann::json TimingJson() const;
   std::string StatusLine() const;
 
   NodeConfig config_;

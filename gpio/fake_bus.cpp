@@ -211,6 +211,7 @@ class FakeEdgeSource final : public EdgeSource {
     }
   }
 
+  bool kernel_sequence() const override { return true; }
   Expected<bool> Level() override {
     FileLock lock(state_fd_.get(), LOCK_SH);
     if (!lock.locked()) return SystemError("locking " + paths_.state, errno);

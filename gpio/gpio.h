@@ -60,8 +60,15 @@ class EdgeSource {
   virtual Status ReadEvents(std::vector<EdgeEvent>* out) = 0;
   // The line's current logical level (true = high/active).
   virtual Expected<bool> Level() = 0;
+  // True when EdgeEvent::sequence comes from the kernel (or the fake bus), so a gap proves missed edges.
+  // False (libgpiod 1.x: uAPI v1 events carry no sequence number) means the numbers are counted here
+  // and missed edges cannot be detected: status and verify say so instead of reporting 0.
+  virtual bool kernel_sequence() const = 0;
   virtual std::string Describe() const = 0;
 };
+
+// The sentence status, manifests and verify use for sources without kernel sequence numbers.
+inline constexpr const char* kMissedEdgesUndetectable = "missed edges cannot be detected with this backend";
 
 class OutputLine {
  public:

@@ -123,6 +123,7 @@ class GpiodV1EdgeSource final : public EdgeSource {
     }
   }
 
+  bool kernel_sequence() const override { return false; }
   Expected<bool> Level() override {
     const int value = gpiod_line_get_value(opened_.line);
     if (value < 0) return SystemError(Describe() + ": reading the level", errno);

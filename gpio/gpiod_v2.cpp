@@ -162,6 +162,7 @@ class GpiodV2EdgeSource final : public EdgeSource {
     }
   }
 
+  bool kernel_sequence() const override { return true; }
   Expected<bool> Level() override {
     const gpiod_line_value value = gpiod_line_request_get_value(request_.get(), where_.offset);
     if (value == GPIOD_LINE_VALUE_ERROR) return SystemError(Describe() + ": reading the level", errno);

@@ -1,6 +1,7 @@
 # Synthetic backend and the camera factory (camera/camera.cpp, camera/synthetic_camera.cpp).
 if(TARGET camrig_camera)
   camrig_add_test(synthetic_camera_test SOURCES synthetic_camera_test.cpp DEPS camrig_camera)
+  camrig_add_test(frame_timing_test SOURCES frame_timing_test.cpp DEPS camrig_camera camrig_gpio)
 endif()
 
 # --- hardware backend tests (libcamera / V4L2) below ---

@@ -29,6 +29,32 @@ const std::vector<LibcameraCameraInfo> kTwoCameras = {
     {"/base/soc/i2c0mux/i2c@0/imx477@1a", "imx477"},
 };
 
+// Raspberry Pi's pipeline stamps the CSI frame start (first-row exposure END) on CLOCK_MONOTONIC; other
+// pipelines are taken at libcamera's documented word (exposure start, CLOCK_BOOTTIME).
+TEST(LibcameraStampConversion, RaspberryPiPipelineIsFrameStartOnMonotonic) {
+  const auto pi = LibcameraStampConversion("auto", true, "0.0.3");
+  EXPECT_EQ(pi.event, StampEvent::kReadoutStart);
+  EXPECT_EQ(pi.clock, StampClock::kMonotonic);
+  EXPECT_NE(pi.source.find("0.0.3"), std::string::npos);
+  const auto other = LibcameraStampConversion("auto", false, "0.4.0");
+  EXPECT_EQ(other.event, StampEvent::kExposureStart);
+  EXPECT_EQ(other.clock, StampClock::kBoottime);
+  EXPECT_EQ(LibcameraStampConversion("frame-start", false, "0.4.0").event, StampEvent::kReadoutStart);
+  EXPECT_EQ(LibcameraStampConversion("exposure-start", true, "0.4.0").event, StampEvent::kExposureStart);
+}
+
+TEST(LibcameraStampConversion, RaspberryPiStampMinusExposureIsTheStart) {
+  const auto pi = LibcameraStampConversion("auto", true, "0.0.3");
+  auto t = ConvertFrameStamp(2 * kNanosPerSecond, pi, 8 * kNanosPerMilli, LibcameraLineTime("imx219", -1),
+                             2464, 0);
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(t->exposure_start, 2 * kNanosPerSecond - 8 * kNanosPerMilli);
+  EXPECT_EQ(LibcameraLineTime("IMX219", -1), 18'904);
+  EXPECT_EQ(LibcameraLineTime("imx296", -1), 0);
+  EXPECT_EQ(LibcameraLineTime("ov5647", -1), -1);
+  EXPECT_EQ(LibcameraLineTime("ov5647", 32'000), 32'000);
+}
+
 TEST(SelectLibcameraCamera, NoCamerasSaysNoneWereFound) {
   Expected<std::size_t> selected = SelectLibcameraCamera({}, "");
   ASSERT_FALSE(selected.ok());

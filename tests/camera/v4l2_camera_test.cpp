@@ -18,6 +18,31 @@
 namespace camrig {
 namespace {
 
+// The stamp semantics come from each buffer's flags (V4L2 buffer.rst), never a silent fallback.
+TEST(V4l2StampConversion, FollowsTheBufferFlags) {
+  const auto soe =
+      V4l2StampConversion(V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_SOE, "uvcvideo");
+  EXPECT_EQ(soe.event, StampEvent::kExposureStart);
+  EXPECT_TRUE(soe.exposure_known());
+  const auto eof =
+      V4l2StampConversion(V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC | V4L2_BUF_FLAG_TSTAMP_SRC_EOF, "unicam");
+  EXPECT_EQ(eof.event, StampEvent::kReadoutEnd);
+  const auto copy = V4l2StampConversion(V4L2_BUF_FLAG_TIMESTAMP_COPY, "m2m");
+  EXPECT_EQ(copy.event, StampEvent::kDequeue);
+  EXPECT_FALSE(copy.exposure_known());
+  EXPECT_NE(DescribeConversion(copy).find("sync NOT claimed"), std::string::npos);
+  EXPECT_EQ(V4l2StampConversion(V4L2_BUF_FLAG_TIMESTAMP_UNKNOWN, "x").event, StampEvent::kDequeue);
+}
+
+// An end-of-frame stamp of a 480-row sensor converted back to its exposure start.
+TEST(V4l2StampConversion, EndOfFrameConvertsWithTheLineTime) {
+  const auto eof = V4l2StampConversion(V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC, "uvcvideo");
+  const Nanos start = 5 * kNanosPerSecond, exposure = 10 * kNanosPerMilli, line = 30'000;
+  auto t = ConvertFrameStamp(start + exposure + 480 * line, eof, exposure, line, 480, 0);
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(t->exposure_start, start);
+}
+
 CameraSettings V4l2Settings(const std::string& device) {
   CameraSettings settings;
   settings.backend = "v4l2";

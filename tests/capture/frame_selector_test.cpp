@@ -250,3 +250,30 @@ TEST(FrameSelector, EdgeJustBeforeTheOldestHeldFrameStillFindsIt) {
 
 }  // namespace
 }  // namespace camrig
+
+namespace camrig {
+namespace {
+
+// Phase-lock: the frame whose exposure centre is nearest the edge, which started before it.
+TEST(FrameSelector, PhaseLockKeepsTheFrameCentredNearestTheEdge) {
+  FrameSelectorOptions o = Options(CaptureMode::kStill);
+  const Nanos exposure = 20 * kNanosPerMilli;
+  o.select_before_edge = SelectBeforeEdge("phase-lock", kPeriod, exposure / 2);
+  EXPECT_EQ(o.select_before_edge, kPeriod / 2 + exposure / 2);
+  EXPECT_EQ(SelectBeforeEdge("free", kPeriod, exposure / 2), 0);
+  FrameSelector s(o);
+  std::vector<FrameDecision> d;
+  for (std::uint64_t q = 0; q < 3; ++q) s.OnFrame(FrameAt(q), &d);
+  // Frame 2's centre is at +10 ms; an edge at +12 ms is 2 ms from it and 88 ms from frame 3's.
+  s.OnEdge(EdgeAt(FrameAt(2).sensor_timestamp + 12 * kNanosPerMilli, 1), &d);
+  EXPECT_EQ(SavedSequences(d), (std::vector<std::uint64_t>{2}));
+  d.clear();
+  // An edge at frame 3 + 65 ms: frame 4's centre (+110 ms) is nearer than frame 3's (+10 ms).
+  s.OnEdge(EdgeAt(FrameAt(3).sensor_timestamp + 65 * kNanosPerMilli, 2), &d);
+  s.OnFrame(FrameAt(3), &d);
+  s.OnFrame(FrameAt(4), &d);
+  EXPECT_EQ(SavedSequences(d), (std::vector<std::uint64_t>{4}));
+}
+
+}  // namespace
+}  // namespace camrig
