@@ -208,8 +208,10 @@ Expected<Nanos> SyntheticCamera::SetFrameDuration(Nanos requested) {
     pending_durations_.clear();
   } else {
     // As a sensor's registers: latched during frame k, in effect for frame k + latency.
-    const std::uint64_t from =
-        exposing_sequence_ + static_cast<std::uint64_t>(config_.sensor.control_latency_frames);
+    // The frame exposing now: the scheduled one once its start has passed, else the one before it.
+    const std::uint64_t exposing =
+        MonotonicNow() >= next_start_ || next_sequence_ == 0 ? next_sequence_ : next_sequence_ - 1;
+    const std::uint64_t from = exposing + static_cast<std::uint64_t>(config_.sensor.control_latency_frames);
     while (!pending_durations_.empty() && pending_durations_.back().first >= from)
       pending_durations_.pop_back();
     pending_durations_.emplace_back(from, applied);
@@ -321,7 +323,8 @@ Status SyntheticCamera::Start() {
   stop_requested_ = false;
   pending_durations_.clear();
   truth_.clear();
-  exposing_sequence_ = 0;
+  next_sequence_ = 0;
+  next_start_ = 0;
   state_ = State::kStreaming;
   if (external_) {
     sensor_ = std::thread([this] { ExternalLoop(); });
@@ -390,12 +393,16 @@ void SyntheticCamera::SensorLoop(Nanos start_time) {
         pending_durations_.pop_front();
       }
       duration = frame_duration_;
-      exposing_sequence_ = sequence;
     }
     Nanos timestamp = next_nominal;
     if (config_.sensor.jitter_ns > 0) timestamp += static_cast<Nanos>(std::llround(jitter(rng)));
     timestamp = std::max(timestamp, last_timestamp + 1);
     last_timestamp = timestamp;
+    {
+      std::lock_guard lock(mutex_);
+      next_sequence_ = sequence;
+      next_start_ = timestamp;
+    }
     if (!Deliver(sequence, timestamp, exposure, duration)) return;
     ++sequence;
     next_nominal += Scaled(duration);  // the sensor times its frame with its own (erring) crystal
@@ -495,7 +502,8 @@ void SyntheticCamera::ExternalLoop() {
       const Nanos exposure = width + kXtrExposureOffsetNs;
       {
         std::lock_guard lock(mutex_);
-        exposing_sequence_ = sequence;
+        next_sequence_ = sequence;
+        next_start_ = leading + e.latency_ns;
       }
       if (!Contains(e.drop_pulses, pulse)) {
         if (!Deliver(sequence++, leading + e.latency_ns, exposure, 0)) return;

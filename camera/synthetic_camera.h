@@ -186,7 +186,8 @@ class SyntheticCamera final : public Camera {
   Nanos frame_duration_ = 0;
   // Frame-duration requests not yet in effect: (first sequence they apply to, duration).
   std::deque<std::pair<std::uint64_t, Nanos>> pending_durations_;
-  std::uint64_t exposing_sequence_ = 0;                // the frame exposing now (or the last one that did)
+  std::uint64_t next_sequence_ = 0;  // the frame scheduled next (or exposing) and its start time
+  Nanos next_start_ = 0;
   std::deque<std::pair<std::uint64_t, Nanos>> truth_;  // (sequence, true exposure start), recent
   double crystal_ppm_ = 0;
   bool external_ = false;

@@ -216,14 +216,16 @@ TEST_F(ExternalTrigger, EachPulseExposesOneFrameWithTheXtrRule) {
   out.line = "trig";
   auto line = OpenFakeOutputLine(out);
   ASSERT_TRUE(line.ok());
-  std::vector<Nanos> rising;
+  std::vector<Nanos> rising, falling;
   const Nanos width = 3 * kNanosPerMilli;
   for (int i = 0; i < 5; ++i) {
     auto up = (*line)->Drive(true);
     ASSERT_TRUE(up.ok());
     rising.push_back(*up);
     SleepUntil(*up + width);
-    ASSERT_TRUE((*line)->Drive(false).ok());
+    auto down = (*line)->Drive(false);
+    ASSERT_TRUE(down.ok());
+    falling.push_back(*down);
     SleepUntil(*up + 40 * kNanosPerMilli);
   }
   const auto frames = Collect(*camera, 5, 5);
@@ -237,11 +239,12 @@ TEST_F(ExternalTrigger, EachPulseExposesOneFrameWithTheXtrRule) {
       EXPECT_GT(m.sensor_timestamp, rising[3] + width);  // the glitch frame, after pulse 3
       continue;
     }
-    EXPECT_EQ(m.sensor_timestamp, rising[pulse_of_frame[i]] + 7000) << "frame " << i;
-    // Exposure = the pulse's width (as the bus saw it: >= 3 ms) + 14.26 us.
-    const Nanos exposure = m.timing.exposure_end - m.timing.exposure_start;
-    EXPECT_GE(exposure, width + kXtrExposureOffsetNs);
-    EXPECT_LT(exposure, width + kXtrExposureOffsetNs + 5 * kNanosPerMilli);
+    EXPECT_EQ(m.sensor_timestamp, rising[static_cast<std::size_t>(pulse_of_frame[i])] + 7000)
+        << "frame " << i;
+    // Exposure = the pulse's width as driven (>= 3 ms on a loaded machine) + 14.26 us.
+    const int p = pulse_of_frame[i];
+    EXPECT_EQ(m.timing.exposure_end - m.timing.exposure_start,
+              falling[static_cast<std::size_t>(p)] - rising[static_cast<std::size_t>(p)] + 14'260);
   }
   line->reset();
   camera.reset();
