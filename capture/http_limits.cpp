@@ -8,10 +8,25 @@
 #include <functional>
 #include <mutex>
 #include <thread>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace camrig {
 namespace {
+
+// cpp-httplib 0.11 (Debian 12) declares `void enqueue(...)`; later releases (0.18 in Debian 13) return
+// bool, false meaning "refused, close the socket". Follow whichever the installed header declares.
+using EnqueueResult =
+    decltype(std::declval<httplib::TaskQueue&>().enqueue(std::declval<std::function<void()>>()));
+template <typename Result>
+Result Accepted() {
+  if constexpr (std::is_void_v<Result>) {
+    return;
+  } else {
+    return true;
+  }
+}
 
 // httplib's pool queues every accepted connection without bound; this one has a fixed number of
 // workers and a short queue, and beyond it blocks the accept thread, so open connections (and file
@@ -23,11 +38,12 @@ class BoundedTaskQueue : public httplib::TaskQueue {
   }
   ~BoundedTaskQueue() override { shutdown(); }
 
-  void enqueue(std::function<void()> fn) override {
+  EnqueueResult enqueue(std::function<void()> fn) override {
     std::unique_lock lock(mutex_);
     space_.wait(lock, [this] { return tasks_.size() < max_queued_ || shutdown_; });
     tasks_.push_back(std::move(fn));
     work_.notify_one();
+    return Accepted<EnqueueResult>();
   }
 
   void shutdown() override {
