@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # CI's second build: camrig against the newer library generation — bookworm-backports' libgpiod 2.1
 # and libcamera 0.3, extracted into a private prefix by scripts/fetch-backports-prefix.sh, so the
-# system's libgpiod 1.6 / libcamera 0.0.3 stay untouched. Builds everything with warnings as errors
-# and runs the tests that need no hardware and are not long-running (labels integration, slow and
-# packaging are left to the first build).
+# system's libgpiod 1.6 / libcamera 0.0.3 stay untouched. What this build proves is the code at the
+# two libraries' API boundaries, so it builds (warnings as errors) only what includes them — the camera
+# and GPIO backends, the node and the master CLI — and runs those backends' tests; every other test
+# runs in the Debian 12 and Debian 13 builds (docs/ci.md has the budget).
 #   scripts/ci-backports.sh                 build dir build-backports, prefix build-backports/prefix
 #   CAMRIG_BACKPORTS_BUILD_DIR=DIR CAMRIG_BACKPORTS_PREFIX=DIR scripts/ci-backports.sh
 set -euo pipefail
@@ -49,6 +50,13 @@ case "$libcamera_version" in 0.0.* | "")
   ;;
 esac
 
-cmake --build "$build" -j"$(nproc)"
-(cd "$build" && ctest --output-on-failure -j"$(nproc)" --timeout 900 -LE 'integration|slow|packaging')
+# The backends' own tests; the libcamera/V4L2 ones skip (with the reason) where no camera exists.
+tests=(tests/camera/synthetic_camera_test tests/camera/frame_timing_test tests/camera/libcamera_camera_test
+  tests/camera/v4l2_camera_test tests/gpio/gpio_test tests/capture/capture_core_test)
+cmake --build "$build" -j"$(nproc)" --target camrig-node camrig "${tests[@]##*/}"
+for t in "${tests[@]}"; do
+  echo "ci-backports: $t"
+  # Where ctest would run it: the test's own build folder.
+  (cd "$build/${t%/*}" && "./${t##*/}" --gtest_brief=1)
+done
 echo "ci-backports: libgpiod $gpiod_version / libcamera $libcamera_version build passed"

@@ -9,7 +9,8 @@
 #                                    where the arm64 .debs are installed and checked
 # The work is network and disk bound, so CI starts it in the background while the Debian 12 build uses
 # the CPUs, and each later step waits only for the root it needs:
-#   scripts/ci-trixie-roots.sh --background     wipe old roots, start making all three, return at once
+#   scripts/ci-trixie-roots.sh --background [NAME...]  wipe old roots, start making them (default all
+#                                    three) one after another in the background, return at once
 #   scripts/ci-trixie-roots.sh --wait amd64     wait for one root (makes it now if nobody is making it)
 #   scripts/ci-trixie-roots.sh [amd64 cross arm64]   make roots in the foreground
 # CAMRIG_TRIXIE_DIR (default build-trixie) holds roots, logs and one run's shared apt cache.
@@ -87,6 +88,7 @@ make_root() {
   esac
   mkdir -p "$cache"
   # force-unsafe-io: a root made for one CI run needs no fsync after every unpacked file.
+  # shellcheck disable=SC2016  # "$1" in the setup hook is mmdebstrap's, expanded by its shell
   if mmdebstrap --variant=minbase --architectures="$arches" --include="$(packages_for "$variant")" \
     --aptopt='Acquire::Retries "3"' --dpkgopt=force-unsafe-io --skip=essential/unlink \
     --setup-hook='mkdir -p "$1"/var/cache/apt/archives/' \
@@ -135,13 +137,16 @@ fresh() {
 
 case "${1:-}" in
   --background)
+    shift
+    variants=("$@")
+    if [ ${#variants[@]} -eq 0 ]; then variants=(amd64 cross arm64); fi
     host_setup
-    fresh amd64 cross arm64
-    # Mark all three as running now, so a --wait started right after does not race to make them too.
-    for v in amd64 cross arm64; do echo "running $$" >"$roots/$v.status"; done
-    nohup "$0" --sequence amd64 cross arm64 >"$roots/background.log" 2>&1 &
+    fresh "${variants[@]}"
+    # Mark them as running now, so a --wait started right after does not race to make them too.
+    for v in "${variants[@]}"; do echo "running $$" >"$roots/$v.status"; done
+    nohup "$0" --sequence "${variants[@]}" >"$roots/background.log" 2>&1 &
     pid=$!
-    for v in amd64 cross arm64; do echo "running $pid" >"$roots/$v.status"; done
+    for v in "${variants[@]}"; do echo "running $pid" >"$roots/$v.status"; done
     echo "ci-trixie-roots: making the trixie roots in the background (pid $pid, log $roots/background.log)"
     ;;
   --sequence)

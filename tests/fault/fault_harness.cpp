@@ -37,6 +37,8 @@ std::string NodeBinary() {
 std::string CamrigBinary() {
   return EnvOr("CAMRIG_FAULT_CAMRIG", CAMRIG_BINARY_DIR "/trigger/camrig");
 }
+constexpr const char* kControlToken = "fault-suite-token-0123456789";
+
 bool OriginalBuild() {
   return !EnvOr("CAMRIG_FAULT_ORIGINAL", "").empty();
 }
@@ -70,6 +72,12 @@ Node::Node(const std::string& root, const std::string& bus, const std::string& s
   log_ = root + "/" + id_ + ".log";
   port_file_ = root + "/" + id_ + ".port";
   spool_ = root + "/spool-" + id_;
+  // Changing requests need the rig's token (docs/control-api.md); the original build had none.
+  const std::string token_file = root + "/" + id_ + ".token";
+  if (!OriginalBuild()) {
+    std::ofstream(token_file) << kControlToken << "\n";
+    fs::permissions(token_file, fs::perms::owner_read | fs::perms::owner_write);
+  }
   std::ofstream(config_) << "camera_id: " << id_ << "\nhost: host-" << id_ << "\n"
                          << "camera:\n  backend: synthetic\n  width: " << o.width
                          << "\n  height: " << o.height << "\n  frame_rate: " << o.frame_rate
@@ -83,7 +91,8 @@ Node::Node(const std::string& root, const std::string& bus, const std::string& s
                          << "\n  png_compression: " << o.png_compression << "\n"
                          << (OriginalBuild() ? "" : "  require_mount: true\n") << "spool:\n  path: " << spool_
                          << "\n  limit_mb: " << o.spool_mb << "\n"
-                         << "control:\n  listen: 127.0.0.1:0\n  port_file: " << port_file_ << "\n";
+                         << "control:\n  listen: 127.0.0.1:0\n  port_file: " << port_file_ << "\n"
+                         << (OriginalBuild() ? "" : "  token_file: " + token_file + "\n");
 }
 
 Node::~Node() {
@@ -130,6 +139,7 @@ json Node::Status() {
 int Node::Arm(const std::string& session) {
   httplib::Client client("127.0.0.1", port_);
   client.set_read_timeout(6, 0);
+  if (!OriginalBuild()) client.set_bearer_token_auth(kControlToken);
   auto res = client.Post("/session", json{{"session", session}}.dump(), "application/json");
   return res ? res->status : 0;
 }
