@@ -47,7 +47,12 @@ class FaultSuite : public FaultTest {
     const auto want = static_cast<std::uint64_t>(accepted < 0 ? triggers : accepted);
     // The last edge may still be on its way through the loaded machine: wait for it, then the drain.
     node.WaitStatus([&](const json& s) { return Counter(s, "triggers") >= want; }, 10);
-    EXPECT_TRUE(node.WaitStatus(Drained, 30)) << node.Status().dump();
+    // Drained is not enough: the last trigger may still wait for its frame, queued nowhere yet.
+    const auto resolved = [&](const json& s) {
+      return Drained(s) &&
+             Counter(s, "saved") + Counter(s, "dropped") + Counter(s, "failed_triggers") >= want;
+    };
+    EXPECT_TRUE(node.WaitStatus(resolved, 30)) << node.Status().dump();
     const json s = node.Status();
     f.expected = static_cast<int>(Counter(s, "saved"));
     EXPECT_EQ(node.Terminate(), 0) << node.Log();
