@@ -11,7 +11,7 @@ packages=(
   libsystemd-dev libgpiod-dev libcamera-dev libmatio-dev libcpp-httplib-dev libssl-dev libcairo2-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   zlib1g-dev libtiff-dev pngcheck python3-pil python3-numpy
-  systemd iproute2 util-linux procps shellcheck poppler-utils
+  systemd iproute2 util-linux procps shellcheck file dpkg-dev poppler-utils
   python3-prometheus-client
 )
 if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then
