@@ -15,6 +15,9 @@ trixie_run() {
   unshare --mount --propagation private -- bash -euc '
     r=$1 src=$2 env=$3
     shift 3
+    # The root becomes a mount point of its own, so tests that make namespaces inside it
+    # (unshare --propagation, the packaging test) can change its propagation.
+    mount --bind "$r" "$r"
     mount -t proc proc "$r/proc"
     mount --rbind /sys "$r/sys"
     mount --rbind /dev "$r/dev"
