@@ -267,7 +267,9 @@ void FaultTest::WaitSubscribers(std::size_t n) {
 }
 
 void FaultTest::Pulses(OutputLine& line, int count, Nanos period) {
-  Nanos next = MonotonicNow();
+  // One period before the first pulse: a batch started right after the previous one (a fault injected
+  // in between takes microseconds) would otherwise land inside the node's trigger lockout.
+  Nanos next = MonotonicNow() + period;
   for (int i = 0; i < count; ++i) {
     SleepUntil(next);
     auto t = line.Drive(true);

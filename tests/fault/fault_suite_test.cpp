@@ -74,10 +74,7 @@ class FaultSuite : public FaultTest {
   }
 };
 
-// DISABLED until fixed (found by this suite, issue 7): after the marker is removed, the share unmounted or
-// its directory removed and restored, the node counts the last one or two triggers of the run but never
-// saves, drops or fails them (no record at all). CI keeps running the six cases that pass.
-TEST_F(FaultSuite, DISABLED_MarkerRemovedMidSession) {
+TEST_F(FaultSuite, MarkerRemovedMidSession) {
   if (!MountShare()) GTEST_SKIP() << "cannot mount a tmpfs share: " << std::strerror(errno);
   auto node = StartArmed("marker");
   auto line = OpenTrigger();
@@ -113,10 +110,7 @@ TEST_F(FaultSuite, ReadOnlyRemount) {
   ExpectLossless(Finish(*node, "ro", 30));
 }
 
-// DISABLED until fixed (found by this suite, issue 7): after the marker is removed, the share unmounted or
-// its directory removed and restored, the node counts the last one or two triggers of the run but never
-// saves, drops or fails them (no record at all). CI keeps running the six cases that pass.
-TEST_F(FaultSuite, DISABLED_UnmountUnderTheMountPoint) {
+TEST_F(FaultSuite, UnmountUnderTheMountPoint) {
   if (!MountShare()) GTEST_SKIP() << "cannot mount a tmpfs share: " << std::strerror(errno);
   auto node = StartArmed("unmount");
   auto line = OpenTrigger();
@@ -133,10 +127,7 @@ TEST_F(FaultSuite, DISABLED_UnmountUnderTheMountPoint) {
   ExpectLossless(f);
 }
 
-// DISABLED until fixed (found by this suite, issue 7): after the marker is removed, the share unmounted or
-// its directory removed and restored, the node counts the last one or two triggers of the run but never
-// saves, drops or fails them (no record at all). CI keeps running the six cases that pass.
-TEST_F(FaultSuite, DISABLED_StorageDirectoryRemoved) {
+TEST_F(FaultSuite, StorageDirectoryRemoved) {
   if (!MountShare()) GTEST_SKIP() << "cannot mount a tmpfs share: " << std::strerror(errno);
   auto node = StartArmed("removed");
   auto line = OpenTrigger();
