@@ -22,13 +22,7 @@ cd "$root"
 # shellcheck source=scripts/ci-trixie-lib.sh
 . scripts/ci-trixie-lib.sh
 
-dir=${CAMRIG_TRIXIE_DIR:-$root/build-trixie}
-case "$dir" in "$root"/*) ;; *)
-  echo "ci-arm64: CAMRIG_TRIXIE_DIR must be inside the source tree ($root), which the roots see as /src" >&2
-  exit 1
-  ;;
-esac
-rel=${dir#"$root"/}
+trixie_dirs ci-arm64
 jobs=$(nproc)
 start=$(date +%s)
 scripts/ci-trixie-roots.sh --wait cross

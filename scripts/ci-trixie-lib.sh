@@ -32,6 +32,20 @@ trixie_run() {
   ' trixie_run "$rootdir" "$trixie_src" "$TRIXIE_ENV" "$@"
 }
 
+# Sets `dir` (CAMRIG_TRIXIE_DIR, default build-trixie) and `rel` (the same, relative to the source tree,
+# which the roots see as /src); refuses a folder outside the tree. $1 names the caller in the error.
+trixie_dirs() {
+  # shellcheck disable=SC2034  # dir and rel are the callers'
+  dir=${CAMRIG_TRIXIE_DIR:-$trixie_src/build-trixie}
+  case "$dir" in "$trixie_src"/*) ;; *)
+    echo "$1: CAMRIG_TRIXIE_DIR must be inside the source tree ($trixie_src), which the roots see as /src" >&2
+    exit 1
+    ;;
+  esac
+  # shellcheck disable=SC2034
+  rel=${dir#"$trixie_src"/}
+}
+
 # Minutes and seconds since a `date +%s` value.
 trixie_elapsed() {
   local s=$(($(date +%s) - $1))

@@ -12,13 +12,7 @@ cd "$root"
 # shellcheck source=scripts/ci-trixie-lib.sh
 . scripts/ci-trixie-lib.sh
 
-dir=${CAMRIG_TRIXIE_DIR:-$root/build-trixie}
-case "$dir" in "$root"/*) ;; *)
-  echo "ci-trixie: CAMRIG_TRIXIE_DIR must be inside the source tree ($root), which the root sees as /src" >&2
-  exit 1
-  ;;
-esac
-rel=${dir#"$root"/}
+trixie_dirs ci-trixie
 start=$(date +%s)
 scripts/ci-trixie-roots.sh --wait amd64
 echo "ci-trixie: root ready after $(trixie_elapsed "$start")"
