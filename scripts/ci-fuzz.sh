@@ -1,9 +1,9 @@
 #!/bin/bash
 # CI step: builds the libFuzzer targets (clang, ASan + UBSan) for the YAML config reader and the DIC
-# field readers (CSV, DICe, GeoPIV-RG .mat), then runs each for a bounded time from the seeds in
+# field readers (CSV, DICe, GeoPIV-RG .mat) and the node's HTTP request rules, then runs each for a bounded time from the seeds in
 # tests/fuzz/corpus. Self-contained: installs clang and the fuzzer runtime if missing; builds and
 # works in a temporary directory it removes. Fails on any crash, leak, sanitizer report or timeout.
-#   scripts/ci-fuzz.sh [SECONDS_PER_TARGET]   (default 40: four targets, under 3 minutes of fuzzing)
+#   scripts/ci-fuzz.sh [SECONDS_PER_TARGET]   (default 40: five targets, under 4 minutes of fuzzing)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-40}
@@ -24,6 +24,9 @@ flags=(-std=c++20 -O1 -g "-fsanitize=fuzzer,address,undefined" -fno-sanitize-rec
 common=(common/status.cpp common/yaml_reader.cpp common/atomic_file.cpp)
 start=$(date +%s)
 clang++ "${flags[@]}" -o "$work/config_reader_fuzz" tests/fuzz/config_reader_fuzz.cpp "${common[@]}" -lyaml-cpp &
+clang++ "${flags[@]}" -o "$work/control_request_fuzz" tests/fuzz/control_request_fuzz.cpp \
+  capture/control_request.cpp capture/name_template.cpp common/status.cpp &
+wait
 matio_flags=(-DCAMRIG_WITH_MATIO=1)
 for target in 1:csv 2:dice 3:mat; do
   n=${target%%:*} name=${target#*:}
@@ -32,7 +35,7 @@ for target in 1:csv 2:dice 3:mat; do
   [ "$n" = 2 ] && wait  # two compilers at a time on a 2-core machine
 done
 wait
-echo "ci-fuzz: built 4 targets in $(($(date +%s) - start)) s"
+echo "ci-fuzz: built 5 targets in $(($(date +%s) - start)) s"
 
 run() {  # NAME CORPUS_DIR
   local corpus="$work/corpus-$1"
@@ -48,4 +51,5 @@ run config_reader_fuzz tests/fuzz/corpus/config
 run field_csv_fuzz tests/fuzz/corpus/csv
 run field_dice_fuzz tests/fuzz/corpus/dice
 run field_mat_fuzz tests/fuzz/corpus/mat
+run control_request_fuzz tests/fuzz/corpus/http
 echo "ci-fuzz: all targets clean in $(($(date +%s) - start)) s"
