@@ -8,7 +8,12 @@
 
 namespace camrig {
 
-// level: "trace".."off". Under systemd (JOURNAL_STREAM set) the timestamp is left to journald.
+// level: "trace".."off". Under systemd (JOURNAL_STREAM set) the timestamp is left to journald and
+// each line starts with its syslog priority, "<3>" for an error (see SyslogPriorityDigit).
 void InitLogging(std::string_view program, std::string_view level = "info");
+
+// The syslog priority digit journald reads from a line's "<N>" prefix: '3' for err, '4' for warn,
+// '6' for info, '7' for debug and trace, '2' for critical.
+char SyslogPriorityDigit(spdlog::level::level_enum level);
 
 }  // namespace camrig
