@@ -2,11 +2,15 @@
 # CI's arm64 step, for the Pis (64-bit Raspberry Pi OS = Debian 13 arm64):
 #   1. cross build in the trixie "cross" root (amd64 GCC 14 cross compiler, Debian 13's :arm64 libraries,
 #      cmake/toolchain-aarch64.cmake), warnings as errors;
-#   2. the unit tests run as arm64 binaries under qemu-user (CMAKE_CROSSCOMPILING_EMULATOR: qemu-aarch64
-#      is named explicitly, so the tests do not depend on the host's binfmt_misc state); the subset is
-#      every test except the labels slow|integration|packaging, which the two native builds (Debian 12
-#      and Debian 13 amd64) run in full: under emulation they cost minutes each and prove nothing the
-#      native runs do not (same sources, same library versions as Debian 13 amd64);
+#   2. a subset of the unit tests run as arm64 binaries under qemu-user (CMAKE_CROSSCOMPILING_EMULATOR:
+#      qemu-aarch64 is named explicitly, so the tests do not depend on the host's binfmt_misc state).
+#      Only the packaged programs and the test binaries of $arm64_tests are built: the ones whose
+#      results could differ on arm64 (byte order and word size in the PNG/TIFF encoders and the file
+#      contracts, floating point in the camera model, detection and calibration accuracy against
+#      rendered truth on arm64 OpenCV, the capture core's threads and files, config parsing). The rest
+#      (labels slow|integration|packaging|fault: real processes, minutes each under emulation) run in
+#      full on the two native builds (Debian 12 and Debian 13 amd64, the same sources and, for the
+#      latter, the same library versions); docs/ci.md has the measured times that chose the subset;
 #   3. arm64 .debs for node, master and calib from the same CPack rules;
 #   4. those .debs installed with apt into the native arm64 trixie root (dependencies resolved from
 #      Debian 13 arm64), where, as arm64 under qemu, `camrig-node --check-config` runs on the shipped
@@ -24,6 +28,10 @@ cd "$root"
 
 trixie_dirs ci-arm64
 jobs=$(nproc)
+# The test binaries run under qemu (see 2. above); a name missing from the tree is skipped.
+arm64_tests="common_test codec_test contract_test geometry_test board_test render_test calib_test
+  capture_core_test capture_control_test capture_config_test gpio_test trigger_test synthetic_camera_test"
+programs="camrig-node camrig camrig-calib"
 start=$(date +%s)
 scripts/ci-trixie-roots.sh --wait cross
 echo "ci-arm64: cross root ready after $(trixie_elapsed "$start")"
@@ -33,13 +41,22 @@ if [ "${CAMRIG_TRIXIE_KEEP:-0}" != "1" ]; then rm -rf "$dir/arm64" "$dir/ccache-
 step=$(date +%s)
 TRIXIE_ENV="CCACHE_DIR=/src/$rel/ccache-arm64 CCACHE_BASEDIR=/src"
 trixie_run "$dir/roots/cross" bash -euc '
-  cmake -S /src -B "/src/$1/arm64" -G Ninja -DCMAKE_TOOLCHAIN_FILE=/src/cmake/toolchain-aarch64.cmake \
-    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMRIG_WERROR=ON -DCAMRIG_BUILD_BENCH=OFF
+  build=/src/$1/arm64
+  # cpack builds only what it packages (not "all"), so the test binaries left out are never built.
+  cmake -S /src -B "$build" -G Ninja -DCMAKE_TOOLCHAIN_FILE=/src/cmake/toolchain-aarch64.cmake \
+    -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCAMRIG_WERROR=ON -DCAMRIG_BUILD_BENCH=OFF \
+    -DCMAKE_SKIP_INSTALL_ALL_DEPENDENCY=ON
   echo "ci-arm64: $(aarch64-linux-gnu-g++ --version | head -n1)"
-  cmake --build "/src/$1/arm64" -j"$2"
+  have=$(ninja -C "$build" -t targets all | sed -n "s/^\([A-Za-z0-9_.-]*\): .*/\1/p")
+  targets=()
+  for t in $3 $4; do
+    if grep -qx "$t" <<<"$have"; then targets+=("$t"); else echo "ci-arm64: no target $t in this tree, skipped"; fi
+  done
+  echo "ci-arm64: building ${targets[*]}"
+  cmake --build "$build" -j"$2" --target "${targets[@]}"
   file -L "/src/$1/arm64/capture/camrig-node"
   file -L "/src/$1/arm64/capture/camrig-node" | grep -q "ARM aarch64" || { echo "ci-arm64: camrig-node is not arm64" >&2; exit 1; }
-' ci-arm64 "$rel" "$jobs"
+' ci-arm64 "$rel" "$jobs" "$programs" "$arm64_tests"
 echo "ci-arm64: cross configure + build took $(trixie_elapsed "$step")"
 
 # --- 2. unit tests under qemu-user ---
@@ -51,9 +68,10 @@ trixie_run "$dir/roots/cross" bash -euc '
   cd "$build"
   grep -q "^CMAKE_CROSSCOMPILING_EMULATOR:.*qemu-aarch64" CMakeCache.txt ||
     { echo "ci-arm64: no qemu-aarch64 emulator configured" >&2; exit 1; }
-  total=$(ctest -N | sed -n "s/^Total Tests: //p")
-  echo "ci-arm64: $total tests in the arm64 build; running all but the slow|integration|packaging labels under qemu"
-  ctest --output-on-failure -j"$jobs" --timeout 600 -LE "slow|integration|packaging" "$@"
+  # Binaries not built here register a *_NOT_BUILT placeholder in CTest: leave those out.
+  total=$(ctest -N -E _NOT_BUILT -LE "slow|integration|packaging|fault|hardware" | sed -n "s/^Total Tests: //p")
+  echo "ci-arm64: running $total tests as arm64 binaries under qemu"
+  ctest --output-on-failure -j"$jobs" --timeout 600 -E _NOT_BUILT -LE "slow|integration|packaging|fault|hardware" "$@"
 ' ci-arm64 "$rel" "$jobs" ${CAMRIG_ARM64_TESTS:-}
 echo "ci-arm64: qemu test run took $(trixie_elapsed "$step")"
 
