@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <string_view>
 
 #include "common/atomic_file.h"
 
@@ -383,6 +384,22 @@ struct MatVarFreer {
 using MatFile = std::unique_ptr<mat_t, MatFileCloser>;
 using MatVar = std::unique_ptr<matvar_t, MatVarFreer>;
 
+// matio also takes headerless MATLAB v4 files, whose first bytes it trusts as matrix sizes: a
+// 26-byte file made it allocate 1.5 GB (found by tests/fuzz). MATLAB's v5, v7 and v7.3 files, all
+// GeoPIV-RG and camrig write, start with a 128-byte header: text from "MATLAB ", then "IM" or "MI".
+// Empty when `path` has that header, else what is wrong.
+std::string MatHeaderProblem(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return "cannot be opened";
+  char header[128] = {};
+  if (!in.read(header, sizeof(header))) return "is shorter than a .mat header (128 bytes)";
+  const std::string_view text(header, sizeof(header));
+  if (text.substr(0, 7) != "MATLAB " || (text.substr(126, 2) != "IM" && text.substr(126, 2) != "MI")) {
+    return "has no MATLAB v5/v7/v7.3 header (MATLAB v4 files are not read; save with -v7 or -v7.3)";
+  }
+  return "";
+}
+
 bool IsNumeric3d(const matvar_t* var) {
   return var != nullptr && var->rank == 3 &&
          (var->class_type == MAT_C_DOUBLE || var->class_type == MAT_C_SINGLE) && var->isComplex == 0;
@@ -397,6 +414,8 @@ Expected<PixelField> ReadGeoPivMat(const std::string& path, const GeoPivOptions&
   return Error(Errc::kUnavailable,
                path + ": this camrig-calib was built without matio; GeoPIV-RG .mat input is off");
 #else
+  if (const std::string problem = MatHeaderProblem(path); !problem.empty())
+    return Error(Errc::kParse, path + ": " + problem);
   MatFile mat(Mat_Open(path.c_str(), MAT_ACC_RDONLY));
   if (!mat) return Error(Errc::kNotFound, path + ": cannot open as a MATLAB .mat file");
   std::string name = options.variable;
@@ -611,6 +630,8 @@ Expected<std::vector<double>> ReadMatColumn(mat_t* mat, const std::string& path,
 }
 
 Expected<std::vector<WorldSample>> ReadWorldMat(const std::string& path) {
+  if (const std::string problem = MatHeaderProblem(path); !problem.empty())
+    return Error(Errc::kParse, path + ": " + problem);
   MatFile mat(Mat_Open(path.c_str(), MAT_ACC_RDONLY));
   if (!mat) return Error(Errc::kParse, path + ": not a readable .mat file");
   std::vector<double> columns[5];
