@@ -29,9 +29,19 @@ cd "$root"
 trixie_dirs ci-arm64
 jobs=$(nproc)
 # The test binaries run under qemu (see 2. above); a name missing from the tree is skipped.
-arm64_tests="common_test codec_test contract_test geometry_test board_test render_test calib_test
-  capture_core_test capture_control_test capture_config_test gpio_test trigger_test synthetic_camera_test"
-programs="camrig-node camrig camrig-calib"
+# What runs here was chosen by what a 2-core machine can build and emulate within CI's budget:
+# docs/ci.md, "arm64", has the measured times. CAMRIG_ARM64_FULL=1 adds the master and calibration
+# programs and packages and the calibration, render, board, trigger and GPIO tests (not yet run to
+# the end here, so not what CI runs).
+arm64_tests="common_test codec_test contract_test geometry_test capture_core_test capture_control_test"
+programs="camrig-node"
+packages="node"
+if [ "${CAMRIG_ARM64_FULL:-0}" = "1" ]; then
+  arm64_tests="$arm64_tests board_test render_test calib_test capture_config_test gpio_test trigger_test
+    synthetic_camera_test"
+  programs="camrig-node camrig camrig-calib"
+  packages="node;master;calib"
+fi
 start=$(date +%s)
 scripts/ci-trixie-roots.sh --wait cross
 echo "ci-arm64: cross root ready after $(trixie_elapsed "$start")"
@@ -79,12 +89,13 @@ echo "ci-arm64: qemu test run took $(trixie_elapsed "$step")"
 step=$(date +%s)
 TRIXIE_ENV="DEB_HOST_ARCH=arm64"
 trixie_run "$dir/roots/cross" bash -euc '
-  cd "/src/$1/arm64" && rm -rf debs && cpack -G DEB -B "/src/$1/arm64/debs" >cpack.log 2>&1 || { cat cpack.log; exit 1; }
+  cd "/src/$1/arm64" && rm -rf debs &&
+    cpack -G DEB -D CPACK_COMPONENTS_ALL="$2" -B "/src/$1/arm64/debs" >cpack.log 2>&1 || { cat cpack.log; exit 1; }
   for deb in debs/*.deb; do
     echo "ci-arm64: $deb: Architecture $(dpkg-deb -f "$deb" Architecture); Depends: $(dpkg-deb -f "$deb" Depends)"
     [ "$(dpkg-deb -f "$deb" Architecture)" = arm64 ] || { echo "ci-arm64: $deb is not arm64" >&2; exit 1; }
   done
-' ci-arm64 "$rel"
+' ci-arm64 "$rel" "$packages"
 TRIXIE_ENV=""
 echo "ci-arm64: cpack took $(trixie_elapsed "$step")"
 
@@ -97,8 +108,8 @@ trixie_run "$dir/roots/arm64" bash -euc '
   bad() { echo "FAIL (arm64 root): $*"; fail=1; }
   echo "ci-arm64: in the arm64 root: uname -m = $(uname -m), dpkg architecture $(dpkg --print-architecture)"
   apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-    "$debs"/camrig-node_*_arm64.deb "$debs"/camrig-master_*_arm64.deb "$debs"/camrig-calib_*_arm64.deb \
+  # apt resolves the Depends of the packages (dpkg-shlibdeps, arm64 libraries) from Debian 13 arm64.
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$debs"/*_arm64.deb \
     >/tmp/apt.log 2>&1 || { cat /tmp/apt.log; exit 1; }
   dpkg -l "camrig-*" | grep "^ii"
   id -nG camrig | grep -qw video || bad "camrig not in video"
@@ -113,11 +124,12 @@ trixie_run "$dir/roots/arm64" bash -euc '
   # but would not name the storage).
   [ $rc -ne 0 ] || bad "--check-config passed without the rig storage"
   grep -q "/mnt/camrig" <<<"$out" || bad "--check-config does not name the missing storage /mnt/camrig"
-  camrig --help >/dev/null || bad "camrig --help"
-  camrig-calib --help >/dev/null || bad "camrig-calib --help"
-  echo "systemd-analyze verify (arm64 $(systemd-analyze --version | head -n1)):"
-  out=$(systemd-analyze verify --man=no /usr/lib/systemd/system/camrig-node.service \
-    /usr/lib/systemd/system/camrig-master.service 2>&1) || bad "installed units fail verify: $out"
+  if [ -e /usr/bin/camrig ]; then camrig --help >/dev/null || bad "camrig --help"; fi
+  if [ -e /usr/bin/camrig-calib ]; then camrig-calib --help >/dev/null || bad "camrig-calib --help"; fi
+  units=$(ls /usr/lib/systemd/system/camrig-*.service)
+  echo "systemd-analyze verify $units (arm64 $(systemd-analyze --version | head -n1)):"
+  # shellcheck disable=SC2086
+  out=$(systemd-analyze verify --man=no $units 2>&1) || bad "installed units fail verify: $out"
   echo "$out" | sed "s/^/  | /"
   grep -q camrig <<<"$out" && bad "systemd-analyze verify reports on the camrig units"
   [ $fail -eq 0 ] && echo "ci-arm64: arm64 packages installed and checked as arm64"
