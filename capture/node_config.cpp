@@ -232,7 +232,9 @@ nlohmann::json NodeConfigToJson(const NodeConfig& c) {
                  {"exposure_us", c.camera.exposure_us},
                  {"analogue_gain", c.camera.analogue_gain},
                  {"colour_gains", c.camera.colour_gains},
-                 {"lens_position", c.camera.lens_position}};
+                 {"lens_position", c.camera.lens_position},
+                 {"sync", c.camera.sync},
+                 {"sync_align", c.camera.sync_align_centre ? "centre" : "start"}};
   json trigger = {{"backend", c.trigger.line.backend}, {"bus_path", c.trigger.line.bus_path},
                   {"chip", c.trigger.line.chip},       {"line", c.trigger.line.line},
                   {"edge", edge(c.trigger.line.edge)}, {"active_low", c.trigger.line.active_low},

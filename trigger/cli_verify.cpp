@@ -29,7 +29,11 @@ int RunVerify(const VerifyFlags& flags) {
       std::cerr << "camrig verify: " << rig.error().message() << "\n";
       return 2;
     }
-    options.tolerances = rig->verify;
+    if (rig->verify_given) {  // the operator's limits replace those from the manifests
+      options.tolerances.max_edge_spread_us = rig->verify.max_edge_spread_us;
+      options.tolerances.max_sensor_spread_us = rig->verify.max_sensor_spread_us;
+      options.tolerances.max_edge_to_frame_ms = rig->verify.max_edge_to_frame_ms;
+    }
     for (const RigNode& node : rig->nodes) options.expected_cameras.push_back(node.camera_id);
     // A bare session name is looked up on the share.
     if (!std::filesystem::is_directory(dir) && dir.find('/') == std::string::npos) {
@@ -75,7 +79,8 @@ void AddVerifyCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::NonNegativeNumber);
   command
       ->add_option("--max-sensor-spread-us", flags->max_sensor_spread_us,
-                   "Largest spread of frame times across cameras")
+                   "Largest spread of exposure starts across cameras (default: from the sync mode the "
+                   "manifests record)")
       ->check(CLI::NonNegativeNumber);
   command->add_option("--max-edge-to-frame-ms", flags->max_edge_to_frame_ms, "Largest |frame - edge| delay")
       ->check(CLI::NonNegativeNumber);

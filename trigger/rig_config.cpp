@@ -96,6 +96,7 @@ Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
   }
   if (const auto verify = root.OptionalChild("verify")) {
     CAMRIG_RETURN_IF_ERROR(ParseVerifyTolerances(*verify, &config.verify));
+    config.verify_given = true;
   }
   if (const auto http = root.OptionalChild("http")) {
     CAMRIG_RETURN_IF_ERROR(http->CheckKnownKeys({"timeout_ms"}));

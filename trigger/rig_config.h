@@ -47,6 +47,7 @@ struct RigConfig {
   std::string storage_path;  // the share as mounted on the control computer
   TriggerDefaults trigger;
   VerifyTolerances verify;
+  bool verify_given = false;  // the file has a verify: section (else verify's limits come from manifests)
   int http_timeout_ms = 1500;
   // The rig's shared token for changing requests (arm, stop, fire); absolute, or relative to the
   // rig file. Empty: requests go without a token and nodes refuse them.

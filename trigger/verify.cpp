@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -63,6 +64,8 @@ std::string Micros(double us) {
 struct CameraFolder {
   CameraSummary summary;
   std::vector<SidecarRecord> frames;  // parsed sidecars, sorted by frame_index
+  std::vector<FrameSyncRecord> sync_frames;
+  std::optional<CameraSyncConfig> sync;  // from the manifest
 };
 
 // Reads and checks one camera folder; problems are appended with paths relative to the session.
@@ -114,6 +117,12 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
         const json manifest = json::parse(*text);
         folder.summary.manifest = true;
         folder.summary.stopped = manifest.value("stopped", false);
+        folder.sync = ReadCameraSyncConfig(manifest, camera);
+        if (!folder.sync->missed_edges_detectable) {
+          report->notes.push_back(camera +
+                                  ": missed edges cannot be detected with its edge source (no kernel "
+                                  "sequence numbers): missed_edges 0 proves nothing");
+        }
         if (const auto it = manifest.find("frames_saved"); it != manifest.end() && it->is_number_integer()) {
           manifest_frames = it->get<std::int64_t>();
         }
@@ -157,6 +166,11 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
     }
     SidecarRecord record = std::move(parsed).value();
     record.sidecar_file = sidecar;
+    Expected<FrameSyncRecord> sync = ReadFrameSyncRecord(json::parse(*text), name);
+    if (!sync.ok()) {
+      problem(sync.error().message());
+      continue;
+    }
     if (record.camera_id != camera)
       problem(name + ": camera_id '" + record.camera_id + "' but folder is " + camera);
     if (record.session != session)
@@ -169,6 +183,8 @@ CameraFolder CheckCameraFolder(const fs::path& dir, const std::string& session, 
               it->second);
       continue;
     }
+    sync->sidecar_file = sidecar;
+    folder.sync_frames.push_back(std::move(*sync));
     // The image this sidecar names.
     const std::string image_name = camera + "/" + record.file;
     if (record.file.empty() || record.file.find('/') != std::string::npos || images.count(record.file) == 0) {
@@ -357,108 +373,55 @@ Expected<VerifyReport> VerifySession(const std::string& session_dir, const Verif
     folders.push_back(CheckCameraFolder(camera_dir, report.session, options, &report));
   }
 
-  // Triggers across cameras: (trigger, camera) -> frames, and who has what.
-  std::set<std::int64_t> all_triggers;
-  std::map<std::int64_t, std::map<std::string, int>> frames_per_trigger;
+  // Sync: limits from what the nodes were configured for, unless given; frames paired by edge time.
+  std::vector<CameraSyncConfig> configs;
+  std::vector<std::string> cameras;
+  std::vector<FrameSyncRecord> sync_frames;
   for (const CameraFolder& folder : folders) {
-    for (const SidecarRecord& r : folder.frames) {
-      all_triggers.insert(r.trigger_index);
-      ++frames_per_trigger[r.trigger_index][folder.summary.camera_id];
-    }
+    if (folder.sync) configs.push_back(*folder.sync);
+    cameras.push_back(folder.summary.camera_id);
+    sync_frames.insert(sync_frames.end(), folder.sync_frames.begin(), folder.sync_frames.end());
     report.frames += folder.summary.frames;
   }
-  report.triggers = static_cast<int>(all_triggers.size());
-  std::int64_t last_trigger = all_triggers.empty() ? -1 : *all_triggers.rbegin();
+  report.limits = DeriveSyncLimits(configs);
+  const ToleranceOverrides& given = options.tolerances;
+  if (given.max_edge_spread_us || given.max_sensor_spread_us || given.max_edge_to_frame_ms) {
+    report.limits.basis += "; limits given on the command line or in the rig file";
+    if (given.max_edge_spread_us) report.limits.max_edge_spread_us = *given.max_edge_spread_us;
+    if (given.max_sensor_spread_us) report.limits.max_exposure_spread_us = *given.max_sensor_spread_us;
+    if (given.max_edge_to_frame_ms) report.limits.max_edge_to_frame_ms = *given.max_edge_to_frame_ms;
+  }
+  SyncCheck sync = CheckSync(cameras, sync_frames, report.limits);
+  report.triggers = sync.groups;
   if (options.expected_triggers >= 0) {
-    if (last_trigger >= options.expected_triggers) {
-      report.problems.push_back("trigger " + std::to_string(last_trigger) + ": more triggers than the " +
+    if (sync.groups > options.expected_triggers) {
+      report.problems.push_back(std::to_string(sync.groups) + " triggers in the frames: more than the " +
                                 std::to_string(options.expected_triggers) + " fired");
     }
-    last_trigger = std::max<std::int64_t>(last_trigger, options.expected_triggers - 1);
-  }
-  for (std::int64_t t = 0; t <= last_trigger; ++t) {
-    const auto it = frames_per_trigger.find(t);
-    if (it == frames_per_trigger.end()) {
+    for (int t = sync.groups; t < options.expected_triggers; ++t) {
       report.problems.push_back("trigger " + std::to_string(t) + ": no camera has a frame for it");
-      continue;
-    }
-    const auto& counts = it->second;
-    int most = 0;
-    for (const auto& [camera, n] : counts) most = std::max(most, n);
-    for (const CameraFolder& folder : folders) {
-      const auto found = counts.find(folder.summary.camera_id);
-      const int n = found == counts.end() ? 0 : found->second;
-      if (n == 0) {
-        report.problems.push_back(folder.summary.camera_id + ": no frame for trigger " + std::to_string(t) +
-                                  " (other cameras have it)");
-      } else if (n != most) {
-        report.problems.push_back(folder.summary.camera_id + ": " + std::to_string(n) +
-                                  " frames for trigger " + std::to_string(t) + ", other cameras have " +
-                                  std::to_string(most));
-      }
     }
   }
+  report.problems.insert(report.problems.end(), sync.problems.begin(), sync.problems.end());
+  report.notes.insert(report.notes.end(), sync.notes.begin(), sync.notes.end());
+  report.edge_spread_us = sync.edge_spread_us;
+  report.sensor_spread_us = sync.exposure_spread_us;
+  report.overlap_us = sync.overlap_us;
+  report.trigger_sync = std::move(sync.triggers);
 
-  // Sync: for each (trigger, burst position), the spread across cameras of the realtime stamps.
-  struct Stamps {
-    std::int64_t edge_min = 0, edge_max = 0, sensor_min = 0, sensor_max = 0;
-    std::string edge_min_cam, edge_max_cam, sensor_min_cam, sensor_max_cam;
-    int cameras = 0;
-  };
-  std::map<std::pair<std::int64_t, std::int64_t>, Stamps> stamps;
   std::vector<double> all_e2f;
-  const double max_e2f_us = options.tolerances.max_edge_to_frame_ms * 1e3;
+  const double max_e2f_us = report.limits.max_edge_to_frame_ms * 1e3;
   for (const CameraFolder& folder : folders) {
-    const std::string& cam = folder.summary.camera_id;
     for (const SidecarRecord& r : folder.frames) {
-      Stamps& s = stamps[{r.trigger_index, r.burst_index}];
-      if (s.cameras == 0) {
-        s = {r.edge_realtime_ns,
-             r.edge_realtime_ns,
-             r.sensor_realtime_ns,
-             r.sensor_realtime_ns,
-             cam,
-             cam,
-             cam,
-             cam,
-             0};
-      }
-      ++s.cameras;
-      if (r.edge_realtime_ns < s.edge_min) s.edge_min = r.edge_realtime_ns, s.edge_min_cam = cam;
-      if (r.edge_realtime_ns > s.edge_max) s.edge_max = r.edge_realtime_ns, s.edge_max_cam = cam;
-      if (r.sensor_realtime_ns < s.sensor_min) s.sensor_min = r.sensor_realtime_ns, s.sensor_min_cam = cam;
-      if (r.sensor_realtime_ns > s.sensor_max) s.sensor_max = r.sensor_realtime_ns, s.sensor_max_cam = cam;
       const double e2f_us = static_cast<double>(r.edge_to_frame_ns) / 1e3;
       all_e2f.push_back(e2f_us);
       if (std::abs(e2f_us) > max_e2f_us) {
-        report.problems.push_back(cam + "/" + r.sidecar_file + ": edge-to-frame " + Micros(e2f_us / 1e3) +
-                                  " ms exceeds " + Micros(options.tolerances.max_edge_to_frame_ms) + " ms");
+        report.problems.push_back(folder.summary.camera_id + "/" + r.sidecar_file + ": edge-to-frame " +
+                                  Micros(e2f_us / 1e3) + " ms exceeds " +
+                                  Micros(report.limits.max_edge_to_frame_ms) + " ms");
       }
     }
   }
-  std::vector<double> edge_spreads;
-  std::vector<double> sensor_spreads;
-  for (const auto& [key, s] : stamps) {
-    if (s.cameras < 2) continue;
-    const double edge_us = static_cast<double>(s.edge_max - s.edge_min) / 1e3;
-    const double sensor_us = static_cast<double>(s.sensor_max - s.sensor_min) / 1e3;
-    edge_spreads.push_back(edge_us);
-    sensor_spreads.push_back(sensor_us);
-    const std::string what = "trigger " + std::to_string(key.first) +
-                             (key.second > 0 ? " frame " + std::to_string(key.second) : std::string());
-    if (edge_us > options.tolerances.max_edge_spread_us) {
-      report.problems.push_back(what + ": edge times differ by " + Micros(edge_us) + " us (" +
-                                s.edge_min_cam + " .. " + s.edge_max_cam + "), limit " +
-                                Micros(options.tolerances.max_edge_spread_us) + " us");
-    }
-    if (sensor_us > options.tolerances.max_sensor_spread_us) {
-      report.problems.push_back(what + ": frame times differ by " + Micros(sensor_us) + " us (" +
-                                s.sensor_min_cam + " .. " + s.sensor_max_cam + "), limit " +
-                                Micros(options.tolerances.max_sensor_spread_us) + " us");
-    }
-  }
-  report.edge_spread_us = SummarizeMicros(std::move(edge_spreads));
-  report.sensor_spread_us = SummarizeMicros(std::move(sensor_spreads));
   report.edge_to_frame_us = SummarizeMicros(std::move(all_e2f));
 
   // Spooled frames that never reached the share.
@@ -506,11 +469,26 @@ std::string FormatVerifyReport(const VerifyReport& report) {
     out << line;
   };
   summary("edge time spread across cameras (CLOCK_REALTIME)", report.edge_spread_us, 1.0, "us");
-  summary("frame time spread across cameras (CLOCK_REALTIME)", report.sensor_spread_us, 1.0, "us");
+  summary("exposure start spread across cameras", report.sensor_spread_us, 1.0, "us");
+  summary("exposure overlap across cameras (< 0: none)", report.overlap_us, 1.0, "us");
   summary("edge-to-frame delay", report.edge_to_frame_us, 1e3, "ms");
+  const SyncLimits& limits = report.limits;
+  std::snprintf(line, sizeof line,
+                "  limits: exposure starts within %.1f us, edges within %.1f us, edge-to-frame %.1f ms\n",
+                limits.max_exposure_spread_us, limits.max_edge_spread_us, limits.max_edge_to_frame_ms);
+  out << line << "          (" << limits.basis << ")\n";
   for (const std::string& note : report.notes) out << "  note: " << note << "\n";
-  if (report.ok()) {
-    out << "OK: complete and in sync\n";
+  if (report.in_sync()) {
+    std::snprintf(line, sizeof line,
+                  "OK: complete and in sync: exposure starts within %.1f us (p99 %.1f us)\n",
+                  report.sensor_spread_us.max_us, report.sensor_spread_us.p99_us);
+    out << line;
+  } else if (report.ok()) {
+    std::snprintf(line, sizeof line, "%.1f ms", report.sensor_spread_us.max_us / 1e3);
+    out << "OK: complete, but exposures NOT synchronised (" << limits.basis << "): "
+        << (report.trigger_sync.empty() ? std::string("fewer than two cameras per trigger")
+                                        : "exposure starts up to " + std::string(line) + " apart")
+        << "\n";
   } else {
     out << "FAILED: " << report.problems.size() << " problem" << (report.problems.size() == 1 ? "" : "s")
         << "\n";
@@ -550,6 +528,14 @@ nlohmann::json VerifyReportToJson(const VerifyReport& report) {
           {"cameras", cameras},
           {"edge_spread", TimingToJson(report.edge_spread_us)},
           {"sensor_spread", TimingToJson(report.sensor_spread_us)},
+          {"exposure_overlap", TimingToJson(report.overlap_us)},
+          {"in_sync", report.in_sync()},
+          {"limits",
+           {{"max_exposure_spread_us", report.limits.max_exposure_spread_us},
+            {"max_edge_spread_us", report.limits.max_edge_spread_us},
+            {"max_edge_to_frame_ms", report.limits.max_edge_to_frame_ms},
+            {"claims_sync", report.limits.claim_sync},
+            {"basis", report.limits.basis}}},
           {"edge_to_frame", TimingToJson(report.edge_to_frame_us)},
           {"problems", report.problems},
           {"notes", report.notes}};

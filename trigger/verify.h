@@ -2,24 +2,36 @@
 // Completeness: every frame has its image and sidecar, images decode at the sidecar's size, frame
 // indices run 0..N-1, every camera has every trigger (and the same number of frames per trigger in
 // burst/gate modes), the counters show no drops, missed edges, failed triggers or spooled frames that
-// never arrived. Sync: per trigger, the spread across cameras of the edge and frame CLOCK_REALTIME
-// stamps (the clock chrony keeps common to all nodes) and each frame's edge-to-frame delay.
+// never arrived. Sync (trigger/sync_check.h): frames paired across cameras by edge time; per trigger
+// the spread of the edge and exposure-start CLOCK_REALTIME stamps (the clock chrony keeps common to
+// all nodes) and the overlap of the exposures, judged by the limits of the sync mode the manifests
+// record; each frame's edge-to-frame delay.
 #pragma once
 
 #include <cstdint>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "common/status.h"
 #include "trigger/pulse_train.h"
 #include "trigger/rig_config.h"
+#include "trigger/sync_check.h"
 
 namespace camrig {
 
+// Limits given explicitly (command-line flags, a rig file's verify: section). Unset ones come from the
+// session's manifests (DeriveSyncLimits), so every reader of a session judges it alike.
+struct ToleranceOverrides {
+  std::optional<double> max_edge_spread_us;
+  std::optional<double> max_sensor_spread_us;  // exposure starts of one trigger across cameras
+  std::optional<double> max_edge_to_frame_ms;
+};
+
 struct VerifyOptions {
-  VerifyTolerances tolerances;
+  ToleranceOverrides tolerances;
   std::vector<std::string> expected_cameras;  // from the rig config; empty = whatever folders exist
   int expected_triggers = -1;                 // e.g. the demo knows it fired 10; -1 = not checked
   bool decode_images = true;  // false: only check that the image files exist and are non-empty
@@ -60,12 +72,17 @@ struct VerifyReport {
   int triggers = 0;  // distinct trigger indices over all cameras
   int frames = 0;
   TimingSummary edge_spread_us;    // per trigger (and burst position): max - min edge_realtime across cameras
-  TimingSummary sensor_spread_us;  // the same for sensor_realtime
+  TimingSummary sensor_spread_us;  // the same for the exposure starts (sensor_realtime)
+  TimingSummary overlap_us;        // per trigger: min exposure end - max start (< 0: no common instant)
   TimingSummary edge_to_frame_us;  // every frame
+  SyncLimits limits;               // what the session was judged by, and whether it claims sync
+  std::vector<TriggerSync> trigger_sync;
   std::vector<std::string> problems;  // each names the file, camera or trigger concerned
   std::vector<std::string> notes;     // worth knowing, not a failure (bounce lockouts, sensor drops)
 
   bool ok() const { return problems.empty(); }
+  // Complete, within the limits, and in a mode that synchronises exposures: the only "in sync".
+  bool in_sync() const { return ok() && limits.claim_sync && !trigger_sync.empty(); }
 };
 
 // Errors only when the session folder cannot be read at all; everything else is a problem in the report.

@@ -18,6 +18,19 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using ::testing::HasSubstr;
 
+// `camrig verify ARGS` in this process; returns its exit code.
+int RunCliVerify(const std::vector<std::string>& args) {
+  CLI::App app("camrig");
+  int exit_code = -1;
+  trigger::AddVerifyCommand(app, exit_code);
+  std::vector<std::string> argv_storage(args);
+  argv_storage.insert(argv_storage.begin(), "camrig");
+  std::vector<char*> argv;
+  for (std::string& a : argv_storage) argv.push_back(a.data());
+  app.parse(static_cast<int>(argv.size()), argv.data());
+  return exit_code;
+}
+
 constexpr int kWidth = 64;
 constexpr int kHeight = 48;
 constexpr std::int64_t kRealtimeBase = 1'700'000'000'000'000'000;
@@ -47,14 +60,16 @@ class SessionBuilder {
     WriteManifest(camera, triggers, triggers);
   }
 
-  void AddFrame(const std::string& camera, int camera_number, int frame, int trigger) {
+  // `edge` is which edge of the train the frame is for (default: its trigger index).
+  void AddFrame(const std::string& camera, int camera_number, int frame, int trigger, int edge = -1) {
+    if (edge < 0) edge = trigger;
     char stem[64];
     std::snprintf(stem, sizeof stem, "%s_%06d", camera.c_str(), frame);
     cv::Mat image(kHeight, kWidth, CV_8UC1, cv::Scalar(frame * 10 % 256));
     ASSERT_TRUE(cv::imwrite((CameraDir(camera) / (std::string(stem) + ".png")).string(), image));
-    const std::int64_t edge_mono = kMonotonicBase + trigger * kPeriod + camera_number * 1000;
+    const std::int64_t edge_mono = kMonotonicBase + edge * kPeriod + camera_number * 1000;
     const std::int64_t e2f = 2'000'000 + camera_number * 100'000;
-    const std::int64_t edge_real = kRealtimeBase + trigger * kPeriod + camera_number * 1000;
+    const std::int64_t edge_real = kRealtimeBase + edge * kPeriod + camera_number * 1000;
     json sidecar = {{"camrig_sidecar", 1},
                     {"camera_id", camera},
                     {"host", "node" + std::to_string(camera_number)},
@@ -73,6 +88,7 @@ class SessionBuilder {
                     {"exposure_us", 5000},
                     {"analogue_gain", 1.0},
                     {"frame_duration_ns", 100'000'000},
+                    {"exposure", {{"start_ns", edge_mono + e2f}, {"end_ns", edge_mono + e2f + 5'000'000}}},
                     {"width", kWidth},
                     {"height", kHeight},
                     {"bit_depth", 8},
@@ -83,13 +99,13 @@ class SessionBuilder {
     WriteText(CameraDir(camera) / (std::string(stem) + ".json"), sidecar.dump(2));
   }
 
-  void WriteManifest(const std::string& camera, int triggers, int saved) {
+  void WriteManifest(const std::string& camera, int triggers, int saved, json config = json::object()) {
     json manifest = {{"camrig_manifest", 1},
                      {"camera_id", camera},
                      {"host", "node"},
                      {"session", session_},
                      {"stopped", true},
-                     {"config", json::object()},
+                     {"config", config},
                      {"counters", Counters(triggers, saved)},
                      {"frames_saved", saved}};
     WriteText(CameraDir(camera) / "manifest.json", manifest.dump(2));
@@ -244,9 +260,72 @@ TEST_F(VerifyTest, OutOfSyncTriggerIsNamed) {
   sidecar["edge_realtime_ns"] = sidecar["edge_realtime_ns"].get<std::int64_t>() + 5 * kNanosPerMilli;
   WriteText(path, sidecar.dump());
   const std::string problems = AllProblems(Verify());
-  EXPECT_THAT(problems, HasSubstr("trigger 3: frame times differ"));
+  EXPECT_THAT(problems, HasSubstr("trigger 3: exposure starts differ"));
   EXPECT_THAT(problems, HasSubstr("trigger 3: edge times differ"));
   EXPECT_THAT(problems, HasSubstr("cam2"));
+}
+
+// What the node writes into its manifest (capture/node_config.cpp NodeConfigToJson: camera section).
+json CameraConfig(const std::string& sync) {
+  return {{"camera", {{"sync", sync}, {"frame_rate", 10.0}, {"exposure_us", 5000}}}};
+}
+
+TEST_F(VerifyTest, FreeRunningSessionIsCompleteButNotInSync) {
+  for (int c = 0; c < 4; ++c) builder_->WriteManifest("cam" + std::to_string(c), 5, 5, CameraConfig("free"));
+  const VerifyReport report = Verify();
+  EXPECT_TRUE(report.ok()) << AllProblems(report);
+  EXPECT_FALSE(report.in_sync());
+  EXPECT_FALSE(report.limits.claim_sync);
+  EXPECT_DOUBLE_EQ(report.limits.max_exposure_spread_us, 200'000.0);  // 2 frame periods at 10 fps
+  const std::string text = FormatVerifyReport(report);
+  EXPECT_THAT(text, HasSubstr("exposures NOT synchronised"));
+  EXPECT_THAT(text, ::testing::Not(HasSubstr("in sync")));
+  EXPECT_FALSE(VerifyReportToJson(report)["in_sync"].get<bool>());
+}
+
+TEST_F(VerifyTest, PhaseLockedSessionIsJudgedByItsExposure) {
+  for (int c = 0; c < 4; ++c)
+    builder_->WriteManifest("cam" + std::to_string(c), 5, 5, CameraConfig("phase-lock"));
+  VerifyReport report = Verify();
+  EXPECT_TRUE(report.in_sync()) << AllProblems(report);
+  EXPECT_DOUBLE_EQ(report.limits.max_exposure_spread_us, 2500.0);  // half the 5 ms exposure
+  // Builder truth: starts 2.0 .. 2.303 ms after the edge train, 5 ms exposures.
+  EXPECT_DOUBLE_EQ(report.sensor_spread_us.max_us, 303.0);
+  EXPECT_DOUBLE_EQ(report.overlap_us.min_us, 5000.0 - 303.0);
+  EXPECT_THAT(FormatVerifyReport(report), HasSubstr("OK: complete and in sync"));
+
+  // cam3's frame for trigger 1 exposed 3 ms later: beyond half the exposure.
+  const fs::path path = builder_->CameraDir("cam3") / "cam3_000001.json";
+  json sidecar = json::parse(*ReadFileToString(path.string()));
+  sidecar["sensor_realtime_ns"] = sidecar["sensor_realtime_ns"].get<std::int64_t>() + 3'000'000;
+  sidecar["sync"] = {{"state", "acquiring"}};
+  WriteText(path, sidecar.dump());
+  report = Verify();
+  EXPECT_FALSE(report.in_sync());
+  EXPECT_THAT(AllProblems(report),
+              HasSubstr("trigger 1: exposure starts differ by 3303.0 us (cam0 .. cam3)"));
+  EXPECT_THAT(AllProblems(report), HasSubstr("cam3 acquiring"));
+  EXPECT_THAT(FormatVerifyReport(report), ::testing::Not(HasSubstr("in sync")));
+  // The same verdict from the command line, which reads the same manifests.
+  EXPECT_EQ(RunCliVerify({"verify", builder_->dir().string()}), 1);
+}
+
+TEST_F(VerifyTest, MissedEdgeDoesNotShiftLaterTriggers) {
+  // cam1 missed edge 2: its frames for edges 3 and 4 carry its trigger indices 2 and 3.
+  const fs::path dir = builder_->CameraDir("cam1");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const int edges[] = {0, 1, 3, 4};
+  for (int f = 0; f < 4; ++f) builder_->AddFrame("cam1", 1, f, f, edges[f]);
+  builder_->WriteManifest("cam1", 4, 4);
+  const VerifyReport report = Verify();
+  EXPECT_EQ(report.triggers, 5);
+  ASSERT_EQ(report.problems.size(), 1u) << AllProblems(report);
+  EXPECT_THAT(report.problems[0], HasSubstr("cam1: no frame for trigger 2 (edge at +1.000 s"));
+  EXPECT_DOUBLE_EQ(report.sensor_spread_us.max_us, 303.0);  // later triggers still paired right
+  std::string notes;
+  for (const std::string& n : report.notes) notes += n + "\n";
+  EXPECT_THAT(notes, HasSubstr("cam1 numbers trigger 3 as its trigger 2"));
 }
 
 TEST_F(VerifyTest, LeftoverTemporaryAndSpoolFilesFail) {
@@ -269,15 +348,7 @@ TEST_F(VerifyTest, NotADirectoryIsAnError) {
 
 // The CLI's exit codes: 0 complete, 1 incomplete, 2 unreadable.
 int RunCli(const std::vector<std::string>& args) {
-  CLI::App app("camrig");
-  int exit_code = -1;
-  trigger::AddVerifyCommand(app, exit_code);
-  std::vector<std::string> argv_storage(args);
-  argv_storage.insert(argv_storage.begin(), "camrig");
-  std::vector<char*> argv;
-  for (std::string& a : argv_storage) argv.push_back(a.data());
-  app.parse(static_cast<int>(argv.size()), argv.data());
-  return exit_code;
+  return RunCliVerify(args);
 }
 
 TEST_F(VerifyTest, CliExitCodes) {
