@@ -22,3 +22,10 @@ if(TARGET camrig_capture)
   camrig_add_executable(bench_codecs SOURCES codec_bench.cpp DEPS camrig_capture CLI11::CLI11)
   target_compile_definitions(bench_codecs PRIVATE CAMRIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# Sync: exposure-start spread across 4 and 12 nodes, phase-locked vs free-running, lock/reacquire time;
+# the master's train timing, clock_nanosleep vs sleep-then-spin.
+if(TARGET camrig_trigger)
+  camrig_add_executable(bench_sync SOURCES sync_bench.cpp DEPS camrig_trigger)
+  camrig_add_executable(bench_pulse_train SOURCES pulse_train_bench.cpp DEPS camrig_trigger)
+endif()

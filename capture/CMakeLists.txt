@@ -12,7 +12,7 @@ if(NOT TARGET camrig_gpio OR NOT TARGET camrig_camera)
   return()
 endif()
 camrig_add_library(camrig_capture
-  SOURCES node_config.cpp node_daemon.cpp environment_check.cpp rig_budget.cpp sync_report.cpp
+  SOURCES node_config.cpp node_daemon.cpp environment_check.cpp rig_budget.cpp sync_report.cpp exposure_steering.cpp
   PUBLIC_DEPS camrig_capture_core camrig_gpio camrig_camera)
 target_compile_definitions(camrig_capture PRIVATE CAMRIG_VERSION="${PROJECT_VERSION}")
 

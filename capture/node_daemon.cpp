@@ -31,6 +31,8 @@ FrameSelectorOptions SelectorOptions(const NodeConfig& c) {
   o.max_frame_wait = static_cast<Nanos>(c.capture.max_frame_wait_ms) * kNanosPerMilli;
   o.gate_min_open = static_cast<Nanos>(c.trigger.lockout_ms) * kNanosPerMilli;
   o.history_frames = static_cast<std::size_t>(c.capture.history_frames);
+  const PhaseLockOptions lock = PhaseLockOptionsFor(c.camera);
+  o.select_before_edge = SelectBeforeEdge(c.camera.sync, lock.nominal_frame_duration, lock.align_offset);
   return o;
 }
 
@@ -91,6 +93,7 @@ NodeDaemon::NodeDaemon(NodeConfig config)
       sink_(config_.storage, config_.spool, &counters_),
       writers_(WriterOptionsFor(config_), &sink_),
       selector_(SelectorOptions(config_)),
+      steering_(config_.camera),
       ring_(static_cast<std::size_t>(config_.capture.history_frames) + 1),
       lockout_(
           std::make_unique<LockoutFilter>(static_cast<Nanos>(config_.trigger.lockout_ms) * kNanosPerMilli)) {
@@ -300,6 +303,7 @@ Status NodeDaemon::ReadEdges() {
                     config_.trigger.lockout_ms);
       continue;
     }
+    if (edge.edge == Edge::kRising) steering_.OnEdge(edge.timestamp);
     const auto outcome = selector_.OnEdge(edge, &decisions_);
     if (outcome == FrameSelector::EdgeOutcome::kStarted) {
       counters_.triggers.fetch_add(1);
@@ -334,6 +338,7 @@ Status NodeDaemon::ReadFrames() {
     last_frame_timestamp_ = m.sensor_timestamp;
     ++frames_seen_;
     ring_.Put(frame);
+    steering_.OnFrame(m, *camera_);
     if (const Nanos now = MonotonicNow(); control_.WantsFrame(now)) {
       auto copy = std::make_shared<const PreviewFrame>(MakePreviewFrame(frame, kPreviewMaxWidth));
       control_.PublishFrame(std::move(copy), now);
@@ -393,6 +398,7 @@ void NodeDaemon::KeepFrame(const FrameDecision& d) {
   r.burst_index = d.burst_index;
   r.edge_timestamp = d.edge.timestamp;
   r.metadata = d.frame;
+  r.sync = steering_.FrameSync(d.frame, d.edge.timestamp);
   const Nanos realtime_offset = RealtimeNow() - MonotonicNow();
   r.edge_realtime = d.edge.timestamp + realtime_offset;
   r.sensor_realtime = d.frame.sensor_timestamp + realtime_offset;
@@ -467,6 +473,7 @@ void NodeDaemon::Housekeeping() {
     drop_log_.Flush();
   }
   if (state_ == State::kRunning) {
+    steering_.OnTime(now);
     selector_.OnTime(now, &decisions_);
     HandleDecisions();
   }
@@ -606,6 +613,7 @@ nlohmann::json NodeDaemon::StatusJson() {
           {"counters", CountersToJson(counters_.Snapshot())},
           {"queue_depth", writers_.queue_depth()},
           {"timing", TimingJson()},
+          {"sync", steering_.StatusJson()},
           {"trigger_level", level},
           {"camera",
            {{"description", camera_ ? camera_->Describe() : ""},

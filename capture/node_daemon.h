@@ -19,6 +19,7 @@
 
 #include "camera/camera.h"
 #include "capture/control_server.h"
+#include "capture/exposure_steering.h"
 #include "capture/frame_selector.h"
 #include "capture/frame_sink.h"
 #include "capture/node_config.h"
@@ -111,6 +112,7 @@ class NodeDaemon {
   FrameSink sink_;
   WriterPool writers_;
   FrameSelector selector_;
+  ExposureSteering steering_;  // camera.sync: phase-lock steers the frame duration
   FrameRing ring_;
   std::unique_ptr<LockoutFilter> lockout_;
   std::unique_ptr<EdgeSource> edges_source_;

@@ -6,6 +6,7 @@
 #include "trigger/fire.h"
 #include "trigger/local_rig.h"
 #include "trigger/node_client.h"
+#include "trigger/sync_train.h"
 #include "trigger/verify.h"
 
 namespace camrig {
@@ -30,6 +31,16 @@ Status RunRig(const DemoOptions& options, const std::atomic<bool>* stop, LocalRi
   CAMRIG_RETURN_IF_ERROR(rig.WaitUntilReady());
   Say("all nodes ready");
   std::cout << FormatStatusTable(QueryRigStatus(rig.rig()));
+  Nanos grid = 0;  // the trains' common time grid (phase-lock keeps its lock across the arm)
+  if (options.sync == "phase-lock") {
+    Say("phase-lock: lock-in train until every node is locked (its frames go to the unarmed session)");
+    CAMRIG_ASSIGN_OR_RETURN(const PulsePlan lock_plan, MakePulsePlan(1, options.rate_hz, options.width_ms));
+    CAMRIG_ASSIGN_OR_RETURN(const double took,
+                            LockIn(rig.rig(), lock_plan, 2.0, options.lock_timeout_s, &grid, stop));
+    char locked[96];
+    std::snprintf(locked, sizeof locked, "phase-lock: every node locked after %.1f s of trigger train", took);
+    Say(locked);
+  }
 
   for (const ArmResult& armed : ArmRig(rig.rig(), options.session)) {
     if (!armed.ok) return Error(Errc::kUnavailable, "arming " + armed.node.name + ": " + armed.message);
@@ -41,7 +52,7 @@ Status RunRig(const DemoOptions& options, const std::atomic<bool>* stop, LocalRi
   std::snprintf(what, sizeof what, "firing %d triggers at %.3g Hz (%.3g ms pulses)", options.triggers,
                 options.rate_hz, options.width_ms);
   Say(what);
-  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FirePlan(rig.rig().output, plan, /*realtime=*/true, stop));
+  CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FireOnGrid(rig.rig(), plan, &grid, stop));
   std::cout << FormatFireResult(fired);
   if (fired.train.interrupted) return Error(Errc::kUnavailable, "interrupted");
   CAMRIG_ASSIGN_OR_RETURN(const bool saved, rig.WaitUntilSaved(options.triggers, 30 * kNanosPerSecond));
@@ -61,6 +72,8 @@ int RunDemo(const DemoOptions& options, const std::atomic<bool>* stop) {
   rig_options.frame_rate = options.frame_rate;
   rig_options.ready_timeout_s = options.ready_timeout_s;
   rig_options.log_level = options.verbose ? "debug" : "info";
+  rig_options.sync = options.sync;
+  rig_options.crystal_ppm_spread = 50.0;  // sensors whose clocks differ, as real ones do
   LocalRig rig(rig_options, stop);
 
   const Status ran = RunRig(options, stop, rig);
@@ -78,13 +91,7 @@ int RunDemo(const DemoOptions& options, const std::atomic<bool>* stop) {
     verify.spool_dirs.push_back(rig.paths().Spool(camera.camera_id).string());
   }
   verify.expected_triggers = options.triggers;
-  // Free-running sensors: a selected frame is within one frame duration of its edge, and the cameras'
-  // frames for one trigger within one frame duration of each other. The synthetic sensors render on
-  // this machine's CPU and skip a frame when it is busy, so allow two.
-  const double frame_us = 1e6 / options.frame_rate;
-  verify.tolerances.max_edge_to_frame_ms = 2.0 * frame_us / 1e3;
-  verify.tolerances.max_sensor_spread_us = 2.0 * frame_us;
-  verify.tolerances.max_edge_spread_us = 2000.0;  // one machine, one clock: bus delivery jitter only
+  // The limits come from the nodes' manifests, as for `camrig verify DIR`: one verdict per session.
   const std::string session_dir = (rig.paths().storage / options.session).string();
   Expected<VerifyReport> report = VerifySession(session_dir, verify);
   if (!report.ok()) {

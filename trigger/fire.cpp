@@ -7,6 +7,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "trigger/spin_waiter.h"
+
 namespace camrig {
 
 RealtimeSetup EnterRealtime() {
@@ -43,6 +45,12 @@ void LeaveRealtime(const RealtimeSetup& setup) {
 
 Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, bool realtime,
                               const std::atomic<bool>* stop, Nanos lead) {
+  return FirePlanAt(line, plan, realtime, stop, -lead);
+}
+
+// start > 0: the first edge's time; start <= 0: -start after the line is open.
+Expected<FireResult> FirePlanAt(const LineConfig& line, const PulsePlan& plan, bool realtime,
+                                const std::atomic<bool>* stop, Nanos start) {
   CAMRIG_RETURN_IF_ERROR(ValidatePulsePlan(plan));
   FireResult result;
   if (realtime) result.realtime = EnterRealtime();
@@ -51,8 +59,8 @@ Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, boo
     LeaveRealtime(result.realtime);
     return std::move(output).error();
   }
-  MonotonicWaiter waiter(stop);
-  result.start = MonotonicNow() + lead;
+  SpinWaiter waiter(stop);  // edges within microseconds of their deadlines (trigger/spin_waiter.h)
+  result.start = start > 0 ? start : MonotonicNow() - start;
   const std::vector<LevelChange> schedule = BuildSchedule(plan, result.start);
   Expected<PulseTrainResult> train = RunSchedule(**output, waiter, schedule);
   LeaveRealtime(result.realtime);

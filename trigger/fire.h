@@ -38,6 +38,10 @@ struct FireResult {
 // (the line is left low). The line is released when this returns.
 Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, bool realtime,
                               const std::atomic<bool>* stop, Nanos lead = 50 * kNanosPerMilli);
+// The same with the first edge at `start` (CLOCK_MONOTONIC), so that separate trains can continue one
+// time grid (trigger/sync_train.h). A start already past once the line is open is driven late.
+Expected<FireResult> FirePlanAt(const LineConfig& line, const PulsePlan& plan, bool realtime,
+                                const std::atomic<bool>* stop, Nanos start);
 
 std::string FormatFireResult(const FireResult& result);
 nlohmann::json FireResultToJson(const FireResult& result);

@@ -43,6 +43,8 @@ struct LocalRigOptions {
   std::string format = "png";  // png | tiff | pgm
   int png_compression = 1;
   std::string log_level = "info";
+  std::string sync = "free";       // camera.sync of every node
+  double crystal_ppm_spread = 0;   // > 0: each sensor's crystal error drawn in +-this (seeded per node)
   double ready_timeout_s = 240.0;  // building the synthetic scenes takes a while on a loaded 2-core machine
 };
 

@@ -9,6 +9,7 @@ camrig_add_test(capture_control_test
 # The config and the real daemon need the gpio/ and camera/ backends.
 if(TARGET camrig_capture AND TARGET camrig-node)
   camrig_add_test(capture_config_test SOURCES node_config_test.cpp DEPS camrig_capture)
+  camrig_add_test(capture_sync_test SOURCES exposure_steering_test.cpp DEPS camrig_capture)
   camrig_add_test(capture_budget_test SOURCES rig_budget_test.cpp DEPS camrig_capture)
   add_dependencies(capture_budget_test camrig-node)
   camrig_add_test(capture_node_integration_test

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 
@@ -90,12 +91,15 @@ TEST_F(DemoTest, FourCamerasTenTriggersVerified) {
   const std::string output = Slurp(log);
   ASSERT_TRUE(WIFEXITED(status)) << output;
   EXPECT_EQ(WEXITSTATUS(status), 0) << output;
+  // Phase-locked by default: the nodes locked before the session, verify calls it in sync.
+  EXPECT_THAT(output, ::testing::HasSubstr("every node locked after"));
   EXPECT_THAT(output, ::testing::HasSubstr("OK: complete and in sync"));
   EXPECT_TRUE(NodesUnder(out).empty()) << "node processes left running";
 
   // The session on disk, read independently of the demo's own verify: 4 cameras x 10 frames, one per
   // trigger 0..9, images at the configured size.
   const fs::path session = out / "storage" / "demo";
+  std::map<std::int64_t, std::vector<std::int64_t>> starts;  // trigger -> exposure starts (REALTIME)
   for (int c = 0; c < 4; ++c) {
     const std::string camera = "cam" + std::to_string(c);
     std::set<std::int64_t> triggers;
@@ -107,6 +111,7 @@ TEST_F(DemoTest, FourCamerasTenTriggersVerified) {
       Expected<SidecarRecord> record = ParseSidecar(Slurp(sidecar), sidecar.string());
       ASSERT_TRUE(record.ok()) << record.error().message();
       triggers.insert(record->trigger_index);
+      starts[record->trigger_index].push_back(record->sensor_realtime_ns);
       const cv::Mat image = cv::imread((session / camera / record->file).string(), cv::IMREAD_UNCHANGED);
       ASSERT_FALSE(image.empty()) << record->file;
       EXPECT_EQ(image.cols, 820);
@@ -121,6 +126,14 @@ TEST_F(DemoTest, FourCamerasTenTriggersVerified) {
       if (entry.path().extension() == ".json" && name != "manifest.json" && name[0] != '.') ++sidecars;
     }
     EXPECT_EQ(sidecars, 10) << camera;
+  }
+  // The exposures of each trigger, read from the sidecars: within 1 ms of each other, where free-running
+  // 5 fps sensors are up to 200 ms apart (the synthetic sensors' own jitter is 20 us).
+  ASSERT_EQ(starts.size(), 10u);
+  for (const auto& [trigger, list] : starts) {
+    ASSERT_EQ(list.size(), 4u) << "trigger " << trigger;
+    const auto [lo, hi] = std::minmax_element(list.begin(), list.end());
+    EXPECT_LT(*hi - *lo, 1'000'000) << "trigger " << trigger;
   }
   fs::remove_all(out);
   fs::remove(log);

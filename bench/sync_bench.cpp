@@ -1,0 +1,172 @@
+// bench_sync: how close together the exposures of one trigger are across a rig on the fake GPIO bus,
+// phase-locked against free-running, 4 and 12 camrig-node processes with synthetic sensors whose
+// crystals differ (crystal_ppm_spread 50, seeded per node), in one run.
+//
+// Per case: a lock-in train at the trigger rate until every node reports "locked" (time to lock), a
+// session of --triggers triggers on the same grid, a pause of --pause-s, the train restarted at a new
+// phase until every node is locked again (time to reacquire), a second session; then `camrig verify`'s
+// own code over both sessions: exposure-start spread across nodes per trigger (median, p99, max) and
+// its verdict. Free-running rigs get the same two sessions without lock-in.
+//
+// Usage: bench_sync [--out DIR] [--node-binary PATH] [--nodes 4,12] [--rate 30] [--triggers 90]
+//                   [--pause-s 10] [--width 64 --height 48] [--modes phase-lock,free]
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+// CLI11's inlined string splitting trips GCC 12's -Wnull-dereference (a false positive in its code).
+#include "common/cli.h"
+#include "trigger/local_rig.h"
+#include "trigger/node_client.h"
+#include "trigger/sync_train.h"
+#include "trigger/verify.h"
+
+namespace camrig {
+namespace {
+namespace fs = std::filesystem;
+
+struct BenchOptions {
+  std::string out;
+  std::string node_binary;
+  double rate_hz = 30.0;
+  int triggers = 90;
+  double pause_s = 10.0;
+  int width = 64;
+  int height = 48;
+  double lock_timeout_s = 60.0;
+};
+
+struct CaseResult {
+  std::string mode;
+  int nodes = 0;
+  double lock_s = -1, reacquire_s = -1;
+  TimingSummary spread_us;
+  std::string verdict;
+};
+
+Status ArmAll(const LocalRig& rig, const std::string& session) {
+  for (const ArmResult& armed : ArmRig(rig.rig(), session)) {
+    if (!armed.ok) return Error(Errc::kUnavailable, "arming " + armed.node.name + ": " + armed.message);
+  }
+  return OkStatus();
+}
+
+Expected<CaseResult> RunCase(const BenchOptions& o, const std::string& mode, int rows, int cols) {
+  LocalRigOptions options;
+  options.out_dir = (fs::path(o.out) / (mode + "-" + std::to_string(rows * cols))).string();
+  options.node_binary = o.node_binary;
+  options.rows = rows;
+  options.cols = cols;
+  options.width = o.width;
+  options.height = o.height;
+  options.frame_rate = o.rate_hz;
+  options.format = "pgm";
+  options.sync = mode;
+  options.crystal_ppm_spread = 50.0;
+  options.ready_timeout_s = 180;
+  LocalRig rig(options, nullptr);
+  CAMRIG_RETURN_IF_ERROR(rig.Prepare());
+  CAMRIG_RETURN_IF_ERROR(rig.Start());
+  CAMRIG_RETURN_IF_ERROR(rig.WaitUntilReady());
+
+  CaseResult result;
+  result.mode = mode;
+  result.nodes = rows * cols;
+  CAMRIG_ASSIGN_OR_RETURN(PulsePlan plan, MakePulsePlan(1, o.rate_hz, 5.0));
+  const bool lock = mode == "phase-lock";
+  Nanos grid = 0;
+  if (lock) {
+    CAMRIG_ASSIGN_OR_RETURN(result.lock_s, LockIn(rig.rig(), plan, 0.5, o.lock_timeout_s, &grid, nullptr));
+  }
+  PulsePlan session_plan = plan;
+  session_plan.count = o.triggers;
+  CAMRIG_RETURN_IF_ERROR(ArmAll(rig, "locked"));
+  CAMRIG_ASSIGN_OR_RETURN(const FireResult first, FireOnGrid(rig.rig(), session_plan, &grid, nullptr));
+  (void)first;
+  CAMRIG_ASSIGN_OR_RETURN(bool saved, rig.WaitUntilSaved(o.triggers, 60 * kNanosPerSecond));
+  // The pause, then a train at a new phase (0.37 of a period off the old grid).
+  SleepUntil(MonotonicNow() + static_cast<Nanos>(o.pause_s * 1e9));
+  grid += plan.period * 37 / 100;
+  if (lock) {
+    CAMRIG_ASSIGN_OR_RETURN(result.reacquire_s,
+                            LockIn(rig.rig(), plan, 0.5, o.lock_timeout_s, &grid, nullptr));
+  }
+  CAMRIG_RETURN_IF_ERROR(ArmAll(rig, "reacquired"));
+  CAMRIG_ASSIGN_OR_RETURN(const FireResult second, FireOnGrid(rig.rig(), session_plan, &grid, nullptr));
+  (void)second;
+  CAMRIG_ASSIGN_OR_RETURN(const bool saved_again, rig.WaitUntilSaved(o.triggers, 60 * kNanosPerSecond));
+  rig.Stop(10 * kNanosPerSecond);
+  for (const std::string& failure : rig.NodeFailures()) std::fprintf(stderr, "  %s", failure.c_str());
+  if (!saved || !saved_again) std::fprintf(stderr, "  (not every node saved every frame)\n");
+
+  std::vector<double> spreads;
+  for (const char* session : {"locked", "reacquired"}) {
+    VerifyOptions verify;
+    verify.expected_triggers = o.triggers;
+    verify.decode_images = false;
+    CAMRIG_ASSIGN_OR_RETURN(const VerifyReport report,
+                            VerifySession((rig.paths().storage / session).string(), verify));
+    for (const TriggerSync& t : report.trigger_sync) spreads.push_back(t.exposure_spread_us);
+    result.verdict +=
+        std::string(result.verdict.empty() ? "" : " / ") + (report.in_sync() ? "in sync"
+                                                            : report.ok()    ? "complete, not in sync"
+                                                                             : "FAILED");
+    if (!report.ok()) std::fprintf(stderr, "%s", FormatVerifyReport(report).c_str());
+  }
+  result.spread_us = SummarizeMicros(std::move(spreads));
+  return result;
+}
+
+int Main(int argc, char** argv) {
+  CLI::App app{"bench_sync: exposure spread across a rig, phase-locked and free-running"};
+  BenchOptions o;
+  o.out = (fs::temp_directory_path() / ("camrig-bench-sync-" + std::to_string(getpid()))).string();
+  std::vector<int> node_counts = {4, 12};
+  std::vector<std::string> modes = {"phase-lock", "free"};
+  app.add_option("--out", o.out, "Scratch directory (removed afterwards)");
+  app.add_option("--node-binary", o.node_binary, "camrig-node (default: beside this build tree)");
+  app.add_option("--nodes", node_counts, "Node counts (4 = 2x2, 12 = 3x4, others 1xN)")->delimiter(',');
+  app.add_option("--modes", modes, "camera.sync modes")->delimiter(',');
+  app.add_option("--rate", o.rate_hz, "Trigger rate = sensor frame rate (Hz)")->check(CLI::Range(1.0, 60.0));
+  app.add_option("--triggers", o.triggers, "Triggers per session")->check(CLI::Range(2, 10000));
+  app.add_option("--pause-s", o.pause_s, "Pause before reacquiring")->check(CLI::Range(0.0, 600.0));
+  app.add_option("--width", o.width, "Image width")->check(CLI::Range(32, 3280));
+  app.add_option("--height", o.height, "Image height")->check(CLI::Range(24, 2464));
+  CLI11_PARSE(app, argc, argv);
+
+  std::error_code ec;
+  fs::create_directories(o.out, ec);
+  std::printf("| %-10s | %5s | %7s | %11s | %13s | %12s | %9s | %9s | %s |\n", "mode", "nodes", "triggers",
+              "lock (s)", "reacquire (s)", "spread med", "p99", "max (us)", "verify");
+  std::printf(
+      "|------------|-------|---------|-------------|---------------|--------------|-----------|-----------|"
+      "--------|\n");
+  int failures = 0;
+  for (const int n : node_counts) {
+    const int rows = n == 4 ? 2 : n == 12 ? 3 : 1;
+    for (const std::string& mode : modes) {
+      Expected<CaseResult> r = RunCase(o, mode, rows, n / rows);
+      if (!r.ok()) {
+        std::fprintf(stderr, "%s, %d nodes: %s\n", mode.c_str(), n, r.error().message().c_str());
+        ++failures;
+        continue;
+      }
+      std::printf("| %-10s | %5d | %7zu | %11.1f | %13.1f | %12.1f | %9.1f | %9.1f | %s |\n", mode.c_str(), n,
+                  r->spread_us.samples, r->lock_s, r->reacquire_s, r->spread_us.median_us,
+                  r->spread_us.p99_us, r->spread_us.max_us, r->verdict.c_str());
+      std::fflush(stdout);
+    }
+  }
+  fs::remove_all(o.out, ec);
+  return failures == 0 ? 0 : 1;
+}
+
+}  // namespace
+}  // namespace camrig
+
+int main(int argc, char** argv) {
+  return camrig::Main(argc, argv);
+}

@@ -1,0 +1,76 @@
+#include "capture/exposure_steering.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+
+namespace camrig {
+
+PhaseLockOptions PhaseLockOptionsFor(const CameraSettings& settings) {
+  PhaseLockOptions o;
+  o.nominal_frame_duration = static_cast<Nanos>(std::llround(1e9 / settings.frame_rate));
+  o.align_offset = settings.sync_align_centre ? settings.exposure_us * kNanosPerMicro / 2 : 0;
+  // Steering needs a few per cent at most once acquired; the clamp keeps a request the sensor could
+  // not honour (exposure longer than the frame) from being made while acquiring.
+  o.min_frame_duration = o.nominal_frame_duration * 4 / 5;
+  o.max_frame_duration = o.nominal_frame_duration * 5 / 4;
+  return o;
+}
+
+ExposureSteering::ExposureSteering(const CameraSettings& settings) : mode_(settings.sync) {
+  if (mode_ == "phase-lock") {
+    const PhaseLockOptions options = PhaseLockOptionsFor(settings);
+    align_offset_ = options.align_offset;
+    lock_.emplace(options);
+  }
+}
+
+void ExposureSteering::OnEdge(Nanos edge_time) {
+  if (lock_) lock_->OnEdge(edge_time);
+}
+
+void ExposureSteering::OnFrame(const FrameMetadata& frame, Camera& camera) {
+  if (!lock_) return;
+  const std::optional<Nanos> request = lock_->OnFrame(frame);
+  if (!request) return;
+  Expected<Nanos> applied = camera.SetFrameDuration(*request);
+  ++requests_;
+  if (!applied.ok()) {
+    if (request_failures_++ == 0)
+      spdlog::error("phase-lock: the camera refused a frame duration: {}", applied.error().message());
+    return;
+  }
+  last_request_ = *request;
+  last_applied_ = *applied;
+  lock_->OnApplied(*request, *applied);
+}
+
+void ExposureSteering::OnTime(Nanos now) {
+  if (lock_) lock_->OnTime(now);
+}
+
+nlohmann::json ExposureSteering::FrameSync(const FrameMetadata& frame, Nanos edge_time) const {
+  nlohmann::json sync = {{"mode", mode_}};
+  if (lock_) {
+    sync["state"] = PhaseLockStateName(lock_->state());
+    sync["phase_error_ns"] = frame.timing.exposure_start + align_offset_ - edge_time;
+  }
+  return sync;
+}
+
+nlohmann::json ExposureSteering::StatusJson() const {
+  nlohmann::json status = {{"mode", mode_}};
+  if (!lock_) return status;
+  status["state"] = PhaseLockStateName(lock_->state());
+  status["phase_error_ns"] = lock_->last_phase_error();
+  status["trigger_period_ns"] = lock_->trigger_period();
+  status["grid_spacing_ns"] = lock_->grid_spacing();
+  status["locks"] = lock_->locks();
+  status["frame_duration_requested_ns"] = last_request_;
+  status["frame_duration_applied_ns"] = last_applied_;
+  status["requests"] = requests_;
+  status["request_failures"] = request_failures_;
+  return status;
+}
+
+}  // namespace camrig

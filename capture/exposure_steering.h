@@ -1,0 +1,48 @@
+// camera.sync: phase-lock inside the node. The poll loop hands every accepted rising edge and every
+// frame to this class; it runs the PhaseLock controller (capture/phase_lock.h) and applies its frame
+// duration requests to the camera (FrameDurationLimits on libcamera, the synthetic sensor's
+// equivalent), and says per kept frame and in /status how well the exposures follow the trigger.
+// In the other modes it only reports the mode: nothing is steered.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "camera/camera.h"
+#include "capture/phase_lock.h"
+#include "common/clock.h"
+
+namespace camrig {
+
+// The controller's options for these camera settings: nominal frame duration from frame_rate, the
+// aligned point (exposure centre or start), requests clamped to 0.8 .. 1.25 of the nominal duration.
+PhaseLockOptions PhaseLockOptionsFor(const CameraSettings& settings);
+
+class ExposureSteering {
+ public:
+  explicit ExposureSteering(const CameraSettings& settings);
+
+  bool steering() const { return lock_.has_value(); }
+  void OnEdge(Nanos edge_time);
+  // Every frame, in order; requests the next frame duration from `camera` (errors are logged once).
+  void OnFrame(const FrameMetadata& frame, Camera& camera);
+  void OnTime(Nanos now);
+
+  // The sidecar's "sync" object for a frame kept for the edge at edge_time: the mode, the lock state
+  // and the frame's measured phase error (its aligned point minus the edge).
+  nlohmann::json FrameSync(const FrameMetadata& frame, Nanos edge_time) const;
+  // GET /status "sync": mode, state, last phase error, trigger period, locks, requests, failures.
+  nlohmann::json StatusJson() const;
+
+ private:
+  std::string mode_;
+  Nanos align_offset_ = 0;
+  std::optional<PhaseLock> lock_;
+  Nanos last_request_ = 0;
+  Nanos last_applied_ = 0;
+  std::uint64_t requests_ = 0;
+  std::uint64_t request_failures_ = 0;
+};
+
+}  // namespace camrig
