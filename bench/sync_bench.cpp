@@ -44,15 +44,9 @@ struct CaseResult {
   int nodes = 0;
   double lock_s = -1, reacquire_s = -1;
   TimingSummary spread_us;
+  int over_limit = 0;  // triggers whose spread exceeds verify's limit
   std::string verdict;
 };
-
-Status ArmAll(const LocalRig& rig, const std::string& session) {
-  for (const ArmResult& armed : ArmRig(rig.rig(), session)) {
-    if (!armed.ok) return Error(Errc::kUnavailable, "arming " + armed.node.name + ": " + armed.message);
-  }
-  return OkStatus();
-}
 
 Expected<CaseResult> RunCase(const BenchOptions& o, const std::string& mode, int rows, int cols) {
   LocalRigOptions options;
@@ -83,7 +77,7 @@ Expected<CaseResult> RunCase(const BenchOptions& o, const std::string& mode, int
   }
   PulsePlan session_plan = plan;
   session_plan.count = o.triggers;
-  CAMRIG_RETURN_IF_ERROR(ArmAll(rig, "locked"));
+  CAMRIG_RETURN_IF_ERROR(ArmWhenIdle(rig.rig(), "locked", 5 * kNanosPerSecond));
   CAMRIG_ASSIGN_OR_RETURN(const FireResult first, FireOnGrid(rig.rig(), session_plan, &grid, nullptr));
   (void)first;
   CAMRIG_ASSIGN_OR_RETURN(bool saved, rig.WaitUntilSaved(o.triggers, 60 * kNanosPerSecond));
@@ -91,10 +85,12 @@ Expected<CaseResult> RunCase(const BenchOptions& o, const std::string& mode, int
   SleepUntil(MonotonicNow() + static_cast<Nanos>(o.pause_s * 1e9));
   grid += plan.period * 37 / 100;
   if (lock) {
+    // The reacquiring train's frames go to a session of their own, not into "locked".
+    CAMRIG_RETURN_IF_ERROR(ArmWhenIdle(rig.rig(), "relock", 5 * kNanosPerSecond));
     CAMRIG_ASSIGN_OR_RETURN(result.reacquire_s,
                             LockIn(rig.rig(), plan, 0.5, o.lock_timeout_s, &grid, nullptr));
   }
-  CAMRIG_RETURN_IF_ERROR(ArmAll(rig, "reacquired"));
+  CAMRIG_RETURN_IF_ERROR(ArmWhenIdle(rig.rig(), "reacquired", 5 * kNanosPerSecond));
   CAMRIG_ASSIGN_OR_RETURN(const FireResult second, FireOnGrid(rig.rig(), session_plan, &grid, nullptr));
   (void)second;
   CAMRIG_ASSIGN_OR_RETURN(const bool saved_again, rig.WaitUntilSaved(o.triggers, 60 * kNanosPerSecond));
@@ -109,7 +105,10 @@ Expected<CaseResult> RunCase(const BenchOptions& o, const std::string& mode, int
     verify.decode_images = false;
     CAMRIG_ASSIGN_OR_RETURN(const VerifyReport report,
                             VerifySession((rig.paths().storage / session).string(), verify));
-    for (const TriggerSync& t : report.trigger_sync) spreads.push_back(t.exposure_spread_us);
+    for (const TriggerSync& t : report.trigger_sync) {
+      spreads.push_back(t.exposure_spread_us);
+      if (t.exposure_spread_us > report.limits.max_exposure_spread_us) ++result.over_limit;
+    }
     result.verdict +=
         std::string(result.verdict.empty() ? "" : " / ") + (report.in_sync() ? "in sync"
                                                             : report.ok()    ? "complete, not in sync"
@@ -139,11 +138,12 @@ int Main(int argc, char** argv) {
 
   std::error_code ec;
   fs::create_directories(o.out, ec);
-  std::printf("| %-10s | %5s | %7s | %11s | %13s | %12s | %9s | %9s | %s |\n", "mode", "nodes", "triggers",
-              "lock (s)", "reacquire (s)", "spread med", "p99", "max (us)", "verify");
+  std::printf("| %-10s | %5s | %7s | %11s | %13s | %12s | %9s | %9s | %10s | %s |\n", "mode", "nodes",
+              "triggers", "lock (s)", "reacquire (s)", "spread med", "p99", "max (us)", "over limit",
+              "verify");
   std::printf(
       "|------------|-------|---------|-------------|---------------|--------------|-----------|-----------|"
-      "--------|\n");
+      "------------|--------|\n");
   int failures = 0;
   for (const int n : node_counts) {
     const int rows = n == 4 ? 2 : n == 12 ? 3 : 1;

@@ -528,7 +528,8 @@ ControlReply NodeDaemon::ArmSession(ControlRequest& request, const std::string& 
   if (selector_.busy()) return error(409, "a trigger is in progress (burst, gate or a frame awaited)");
   if (pending_arm_) return error(409, "another session change is in progress");
   if (writers_.queue_depth() > 0) {
-    pending_arm_ = PendingArm{std::move(request), name, MonotonicNow() + kArmWait};
+    std::string session = name;  // `name` lives in `request`, which is moved from next
+    pending_arm_ = PendingArm{std::move(request), std::move(session), MonotonicNow() + kArmWait};
     return {0, nullptr, "", ""};
   }
   StartSession(name);

@@ -36,15 +36,13 @@ Status RunRig(const DemoOptions& options, const std::atomic<bool>* stop, LocalRi
     Say("phase-lock: lock-in train until every node is locked (its frames go to the unarmed session)");
     CAMRIG_ASSIGN_OR_RETURN(const PulsePlan lock_plan, MakePulsePlan(1, options.rate_hz, options.width_ms));
     CAMRIG_ASSIGN_OR_RETURN(const double took,
-                            LockIn(rig.rig(), lock_plan, 2.0, options.lock_timeout_s, &grid, stop));
+                            LockIn(rig.rig(), lock_plan, 0.5, options.lock_timeout_s, &grid, stop));
     char locked[96];
     std::snprintf(locked, sizeof locked, "phase-lock: every node locked after %.1f s of trigger train", took);
     Say(locked);
   }
 
-  for (const ArmResult& armed : ArmRig(rig.rig(), options.session)) {
-    if (!armed.ok) return Error(Errc::kUnavailable, "arming " + armed.node.name + ": " + armed.message);
-  }
+  CAMRIG_RETURN_IF_ERROR(ArmWhenIdle(rig.rig(), options.session, 5 * kNanosPerSecond));
   Say("session " + options.session + " armed on every node");
 
   CAMRIG_ASSIGN_OR_RETURN(const PulsePlan plan,

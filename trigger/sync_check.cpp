@@ -115,9 +115,9 @@ SyncLimits DeriveSyncLimits(const std::vector<CameraSyncConfig>& cameras) {
     } else if (ClaimsSync(c.mode) && c.exposure_known) {
       spread_us = static_cast<double>(c.exposure_us) / 2.0;
       e2f_ms = period_us / 1e3;
-    } else {
-      spread_us = 2.0 * period_us;
-      e2f_ms = 2.0 * period_us / 1e3;
+    } else {  // free-running: no tighter than the rig defaults, which were made for it
+      spread_us = std::max(2.0 * period_us, rig_defaults.max_sensor_spread_us);
+      e2f_ms = std::max(2.0 * period_us / 1e3, rig_defaults.max_edge_to_frame_ms);
       limits.claim_sync = false;
     }
     limits.max_exposure_spread_us = std::max(limits.max_exposure_spread_us, spread_us);

@@ -62,7 +62,8 @@ struct SyncLimits {
 //   phase-lock / external / rpi-software: exposure starts within half the exposure time (so all
 //     exposures share at least half of it); edge-to-frame within one frame period.
 //   free: the cameras' frames may be up to a frame period apart, and the sensor may skip one under
-//     load: 2 frame periods for the spread and edge-to-frame. Never claimed as in sync.
+//     load: 2 frame periods for the spread and edge-to-frame (at least the rig defaults). Never
+//     claimed as in sync.
 //   not recorded (older nodes): the rig defaults (VerifyTolerances), not claimed as in sync.
 // Cameras configured differently: the loosest limits, not claimed unless every camera claims.
 SyncLimits DeriveSyncLimits(const std::vector<CameraSyncConfig>& cameras);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
 
 #include "trigger/node_client.h"
 
@@ -34,21 +35,51 @@ std::string NodesNotLocked(const RigConfig& rig) {
   return waiting;
 }
 
-Expected<double> LockIn(const RigConfig& rig, const PulsePlan& plan, double piece_s, double timeout_s,
+Expected<double> LockIn(const RigConfig& rig, const PulsePlan& plan, double poll_s, double timeout_s,
                         Nanos* grid, const std::atomic<bool>* stop) {
-  PulsePlan piece = plan;
-  piece.count = std::max(1, static_cast<int>(std::lround(piece_s * 1e9 / static_cast<double>(plan.period))));
+  // One continuous train (a gap would send the nodes to holding), stopped once every node is locked.
+  PulsePlan train = plan;
+  train.count = std::max(1, static_cast<int>(std::ceil(timeout_s * 1e9 / static_cast<double>(plan.period))));
+  std::atomic<bool> end_train{false};
+  Expected<FireResult> fired = Error(Errc::kUnavailable, "train not run");
   const Nanos began = MonotonicNow();
-  const Nanos deadline = began + static_cast<Nanos>(timeout_s * 1e9);
+  Nanos start = began + 250 * kNanosPerMilli;
+  if (*grid > 0)
+    start = *grid + std::max<Nanos>(0, (start - *grid + plan.period - 1) / plan.period) * plan.period;
+  std::thread runner([&] { fired = FirePlanAt(rig.output, train, /*realtime=*/true, &end_train, start); });
+  std::string waiting = "no status yet";
+  while (!end_train.load()) {
+    SleepUntil(MonotonicNow() + static_cast<Nanos>(poll_s * 1e9));
+    waiting = NodesNotLocked(rig);
+    const bool timed_out = MonotonicNow() > began + static_cast<Nanos>(timeout_s * 1e9);
+    if (waiting.empty() || timed_out || (stop != nullptr && stop->load())) end_train.store(true);
+  }
+  runner.join();
+  if (!fired.ok()) return fired.error();
+  *grid = fired->start + fired->train.pulses_fired * plan.period;
+  if (stop != nullptr && stop->load()) return Error(Errc::kUnavailable, "interrupted");
+  if (!waiting.empty()) {
+    return Error(Errc::kTimeout,
+                 "phase-lock: not locked after " + std::to_string(timeout_s) + " s: " + waiting);
+  }
+  return static_cast<double>(MonotonicNow() - began) / 1e9;
+}
+
+Status ArmWhenIdle(const RigConfig& rig, const std::string& session, Nanos timeout) {
+  const Nanos deadline = MonotonicNow() + timeout;
+  RigConfig pending = rig;
   while (true) {
-    CAMRIG_ASSIGN_OR_RETURN(const FireResult fired, FireOnGrid(rig, piece, grid, stop));
-    if (fired.train.interrupted) return Error(Errc::kUnavailable, "interrupted");
-    const std::string waiting = NodesNotLocked(rig);
-    if (waiting.empty()) return static_cast<double>(MonotonicNow() - began) / 1e9;
-    if (MonotonicNow() > deadline) {
-      return Error(Errc::kTimeout,
-                   "phase-lock: not locked after " + std::to_string(timeout_s) + " s: " + waiting);
+    std::vector<RigNode> busy;
+    for (const ArmResult& armed : ArmRig(pending, session)) {
+      if (armed.ok) continue;
+      const bool in_progress = armed.message.find("HTTP 409") != std::string::npos;
+      if (!in_progress || MonotonicNow() > deadline)
+        return Error(Errc::kUnavailable, "arming " + armed.node.name + ": " + armed.message);
+      busy.push_back(armed.node);
     }
+    if (busy.empty()) return OkStatus();
+    pending.nodes = std::move(busy);
+    SleepUntil(MonotonicNow() + 100 * kNanosPerMilli);
   }
 }
 

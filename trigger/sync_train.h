@@ -22,9 +22,15 @@ Expected<FireResult> FireOnGrid(const RigConfig& rig, const PulsePlan& plan, Nan
 // The nodes whose /status sync.state is not "locked", as "cam1 acquiring, cam3 unknown"; empty when all are.
 std::string NodesNotLocked(const RigConfig& rig);
 
-// Fires pieces of `piece_s` seconds of `plan`'s rate and width on the grid until every node is locked
-// or `timeout_s` has passed (Errc::kTimeout naming the nodes). Returns the seconds of train it took.
-Expected<double> LockIn(const RigConfig& rig, const PulsePlan& plan, double piece_s, double timeout_s,
+// Runs one continuous train of `plan`'s rate and width, continuing the grid, and polls every node's
+// /status every `poll_s` until all are locked (then stops the train) or `timeout_s` has passed
+// (Errc::kTimeout naming the nodes). Returns the seconds it took; *grid is advanced past the train.
+Expected<double> LockIn(const RigConfig& rig, const PulsePlan& plan, double poll_s, double timeout_s,
                         Nanos* grid, const std::atomic<bool>* stop);
+
+// Arms `session` on every node; a node still awaiting the frame of the last edge (HTTP 409, common
+// right after a train: the frame nearest the edge is delivered after it) is asked again for up to
+// `timeout`. Errors name the node and its reason.
+Status ArmWhenIdle(const RigConfig& rig, const std::string& session, Nanos timeout);
 
 }  // namespace camrig

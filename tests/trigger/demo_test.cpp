@@ -85,7 +85,10 @@ class DemoTest : public ::testing::Test {
 TEST_F(DemoTest, FourCamerasTenTriggersVerified) {
   const fs::path out = TempDir("run");
   const fs::path log = fs::temp_directory_path() / ("camrig-demo-test-" + std::to_string(getpid()) + ".log");
-  const pid_t pid = StartDemo({"--out", out.string(), "--node-binary", kNode}, log);
+  // Quarter-size frames: on a loaded 2-core machine the four synthetic renderers otherwise fall behind
+  // and skip the frame at an edge, which verify rightly fails as out of sync.
+  const pid_t pid =
+      StartDemo({"--out", out.string(), "--node-binary", kNode, "--width", "410", "--height", "308"}, log);
   int status = 0;
   ASSERT_EQ(waitpid(pid, &status, 0), pid);
   const std::string output = Slurp(log);
@@ -114,8 +117,8 @@ TEST_F(DemoTest, FourCamerasTenTriggersVerified) {
       starts[record->trigger_index].push_back(record->sensor_realtime_ns);
       const cv::Mat image = cv::imread((session / camera / record->file).string(), cv::IMREAD_UNCHANGED);
       ASSERT_FALSE(image.empty()) << record->file;
-      EXPECT_EQ(image.cols, 820);
-      EXPECT_EQ(image.rows, 616);
+      EXPECT_EQ(image.cols, 410);
+      EXPECT_EQ(image.rows, 308);
     }
     EXPECT_EQ(triggers.size(), 10u) << camera;
     EXPECT_EQ(*triggers.begin(), 0);
@@ -128,7 +131,7 @@ TEST_F(DemoTest, FourCamerasTenTriggersVerified) {
     EXPECT_EQ(sidecars, 10) << camera;
   }
   // The exposures of each trigger, read from the sidecars: within 1 ms of each other, where free-running
-  // 5 fps sensors are up to 200 ms apart (the synthetic sensors' own jitter is 20 us).
+  // 5 fps sensors are up to 200 ms apart (the synthetic sensors' own jitter is 20 us, crystals +-50 ppm).
   ASSERT_EQ(starts.size(), 10u);
   for (const auto& [trigger, list] : starts) {
     ASSERT_EQ(list.size(), 4u) << "trigger " << trigger;
