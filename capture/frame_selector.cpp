@@ -20,9 +20,9 @@ bool FrameSelector::gate_open() const {
   return std::any_of(runs_.begin(), runs_.end(), [](const Run& r) { return !r.closed; });
 }
 
-bool FrameSelector::ResetSession() {
+bool FrameSelector::ResetSession(std::uint64_t first_trigger_index) {
   if (busy()) return false;
-  next_trigger_index_ = 0;
+  next_trigger_index_ = first_trigger_index;
   return true;
 }
 

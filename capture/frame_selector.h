@@ -79,8 +79,9 @@ class FrameSelector {
   // A trigger is waiting for frames (a still's frame, a burst, an open gate).
   bool busy() const { return !runs_.empty(); }
   bool gate_open() const;
-  // Restarts trigger indices at 0 (new session). Refused (false) while busy.
-  bool ResetSession();
+  // A new session: trigger indices start at `first_trigger_index` (0, or where an earlier run of the
+  // same session stopped, so no index is handed out twice). Refused (false) while busy.
+  bool ResetSession(std::uint64_t first_trigger_index = 0);
   std::uint64_t triggers_started() const { return next_trigger_index_; }
   const FrameSelectorOptions& options() const { return options_; }
 

@@ -82,10 +82,14 @@ std::uint64_t ImageCountAt(int dir_fd, const std::string& relative) {
   return images;
 }
 
-std::uint64_t NextIndexOf(const json& manifest) {
+std::uint64_t NextIndexOf(const json& manifest, const char* key = "next_frame_index") {
   if (!manifest.is_object()) return 0;
-  const auto it = manifest.find("next_frame_index");
+  const auto it = manifest.find(key);
   return it != manifest.end() && it->is_number_unsigned() ? it->get<std::uint64_t>() : 0;
+}
+
+std::uint64_t NextTriggerOf(const json& manifest) {
+  return NextIndexOf(manifest, "next_trigger_index");
 }
 
 // One daemon run's entry of a merged manifest.
@@ -95,6 +99,7 @@ json RunOf(const json& m) {
               {"stopped", m.value("stopped", false)},
               {"frames_saved", m.value("frames_saved", std::uint64_t{0})},
               {"next_frame_index", NextIndexOf(m)},
+              {"next_trigger_index", NextTriggerOf(m)},
               {"counters", m.contains("counters") ? m["counters"] : json::object()}};
   if (m.contains("cut_triggers")) run["cut_triggers"] = m["cut_triggers"];
   return run;
@@ -145,11 +150,12 @@ static json MergeManifestsOrThrow(const std::vector<json>& manifests) {
   json merged = newest;
   json counters = json::object();
   json cut = json::array();
-  std::uint64_t frames = 0, next = 0;
+  std::uint64_t frames = 0, next = 0, next_trigger = 0;
   merged["runs"] = json::array();
   for (auto& [started, run] : runs) {
     frames += run.value("frames_saved", std::uint64_t{0});
     next = std::max(next, NextIndexOf(run));
+    next_trigger = std::max(next_trigger, NextTriggerOf(run));
     const json run_counters = run.value("counters", json::object());
     for (const auto& [key, value] : run_counters.items()) {
       if (value.is_number_unsigned())
@@ -161,6 +167,7 @@ static json MergeManifestsOrThrow(const std::vector<json>& manifests) {
   }
   merged["frames_saved"] = frames;
   merged["next_frame_index"] = next;
+  merged["next_trigger_index"] = next_trigger;
   merged["counters"] = counters;
   merged["cut_triggers"] = cut;
   return merged;
@@ -451,17 +458,20 @@ Status FrameSink::WriteTo(int root_fd, const std::string& root, const FrameRecor
   return OkStatus();
 }
 
-void FrameSink::RaiseHighWater(const std::string& session, const std::string& camera_id, std::uint64_t next) {
+void FrameSink::RaiseHighWater(const std::string& session, const std::string& camera_id, NextIndices next) {
   const std::string rel = session + "/" + camera_id;
   {
     std::lock_guard lock(mutex_);
     auto& known = high_water_[rel];
-    if (known >= next) return;
-    known = next;
+    if (known.frame >= next.frame && known.trigger >= next.trigger) return;
+    known.frame = std::max(known.frame, next.frame);
+    known.trigger = std::max(known.trigger, next.trigger);
+    next = known;
   }
   // Not fsync'ed on its own: the frame's fsync that follows commits it with the journal (ext4).
+  // "FRAME TRIGGER\n" (a mark of an older version holds FRAME only).
   const std::string dir = std::string(kHighWaterDir) + "/" + session;
-  const std::string text = std::to_string(next) + "\n";
+  const std::string text = std::to_string(next.frame) + " " + std::to_string(next.trigger) + "\n";
   Status s = MakeDirectoriesAt(spool_fd_.get(), spool_.path, dir);
   if (s.ok())
     s = WriteFileAtomicAt(spool_fd_.get(), spool_.path, dir + "/" + camera_id, text.data(), text.size(),
@@ -473,7 +483,7 @@ Status FrameSink::WriteFrame(const FrameRecord& record, const std::vector<unsign
                              bool* spooled) {
   *spooled = false;
   largest_frame_.store(std::max<std::uint64_t>(largest_frame_.load(), encoded.size()));
-  RaiseHighWater(record.session, record.camera_id, record.frame_index + 1);
+  RaiseHighWater(record.session, record.camera_id, {record.frame_index + 1, record.trigger_index + 1});
   // While the spool holds frames, new ones queue behind them: storage receives capture order.
   if (spool_empty()) {
     if (Dir dir = StorageDirForWrite()) {
@@ -679,9 +689,11 @@ Status FrameSink::MoveSpooledManifests(int storage_fd) {
   return OkStatus();
 }
 
-std::uint64_t FrameSink::NextFrameIndex(const std::string& session, const std::string& camera_id) const {
+FrameSink::NextIndices FrameSink::NextIndicesOf(const std::string& session,
+                                                const std::string& camera_id) const {
   const std::string rel = session + "/" + camera_id;
-  std::uint64_t next = 0, images = 0;
+  NextIndices next;
+  std::uint64_t images = 0;
   Dir dir;
   {
     std::lock_guard lock(mutex_);
@@ -690,12 +702,18 @@ std::uint64_t FrameSink::NextFrameIndex(const std::string& session, const std::s
   }
   for (int fd : {dir ? dir->get() : -1, spool_fd_.get()}) {
     if (fd < 0) continue;
-    next = std::max(next, NextIndexOf(ParseManifest(ReadFileToStringAt(fd, rel + "/manifest.json"), rel)));
+    const json manifest = ParseManifest(ReadFileToStringAt(fd, rel + "/manifest.json"), rel);
+    next.frame = std::max(next.frame, NextIndexOf(manifest));
+    next.trigger = std::max(next.trigger, NextTriggerOf(manifest));
     images += ImageCountAt(fd, rel);
   }
-  if (auto mark = ReadFileToStringAt(spool_fd_.get(), std::string(kHighWaterDir) + "/" + rel); mark.ok())
-    next = std::max<std::uint64_t>(next, std::strtoull(mark->c_str(), nullptr, 10));
-  return std::max(next, images);
+  if (auto mark = ReadFileToStringAt(spool_fd_.get(), std::string(kHighWaterDir) + "/" + rel); mark.ok()) {
+    char* end = nullptr;
+    next.frame = std::max<std::uint64_t>(next.frame, std::strtoull(mark->c_str(), &end, 10));
+    next.trigger = std::max<std::uint64_t>(next.trigger, std::strtoull(end, nullptr, 10));
+  }
+  next.frame = std::max(next.frame, images);
+  return next;
 }
 
 }  // namespace camrig

@@ -15,8 +15,10 @@
 // next frame index of a session is the highest of: the manifests in storage and spool, the image
 // counts there, and a high-water mark kept in the spool (`.camrig-index/SESSION/CAMERA`) that is
 // raised before each frame is written — so a restart, even with the share away, continues after
-// every index ever handed out. A spooled file whose name is already taken in storage is not moved:
-// it stays in the spool, is counted in SpoolState::conflicts and logged.
+// every index ever handed out. Trigger indices continue the same way (manifests' next_trigger_index
+// and the same high-water mark), so a restarted node never numbers a trigger twice in one session. A spooled
+// file whose name is already taken in storage is not moved: it stays in the spool, is counted in
+// SpoolState::conflicts and logged.
 //
 // Order: while the spool holds frames (or one is being written to it), new frames go to the spool
 // too, and the spool moves to storage in capture order; so the share receives frames in capture
@@ -106,8 +108,15 @@ class FrameSink {
   bool spool_empty() const;
   std::uint64_t drains_completed() const { return drains_completed_.load(); }
 
-  // The next frame index for SESSION/CAMERA (see above): never one already handed out.
-  std::uint64_t NextFrameIndex(const std::string& session, const std::string& camera_id) const;
+  // The next frame and trigger index for SESSION/CAMERA (see above): never one already handed out.
+  struct NextIndices {
+    std::uint64_t frame = 0;
+    std::uint64_t trigger = 0;
+  };
+  NextIndices NextIndicesOf(const std::string& session, const std::string& camera_id) const;
+  std::uint64_t NextFrameIndex(const std::string& session, const std::string& camera_id) const {
+    return NextIndicesOf(session, camera_id).frame;
+  }
 
   const StorageConfig& storage_config() const { return storage_; }
   const SpoolConfig& spool_config() const { return spool_; }
@@ -128,7 +137,7 @@ class FrameSink {
   Dir StorageDirForWrite();
   void MarkStorageUnavailable(const Error& why);
   Status IndexLeftovers();
-  void RaiseHighWater(const std::string& session, const std::string& camera_id, std::uint64_t next);
+  void RaiseHighWater(const std::string& session, const std::string& camera_id, NextIndices next);
   Status MoveEntry(int storage_fd, SpoolEntry* entry);
   nlohmann::json KnownManifest(const std::string& relative_dir);
   Status MoveSpooledManifests(int storage_fd);
@@ -154,7 +163,7 @@ class FrameSink {
   std::uint64_t spool_bytes_ = 0;
   std::uint64_t spool_reserved_ = 0;  // bytes being written now
   std::set<std::string> prepared_;    // "root\nSESSION/CAMERA" folders checked for temporaries
-  std::map<std::string, std::uint64_t> high_water_;
+  std::map<std::string, NextIndices> high_water_;
 
   std::mutex folder_mutex_;                          // one folder preparation at a time
   std::mutex drain_mutex_;                           // one drain at a time

@@ -546,7 +546,6 @@ ControlReply NodeDaemon::StopSession(ControlRequest& request) {
 
 void NodeDaemon::StartSession(const std::string& name) {
   if (!session_.empty()) SubmitManifest(/*stopped=*/true);
-  (void)selector_.ResetSession();  // callers checked !busy()
   counters_.Reset();
   pending_.clear();
   cut_triggers_ = nlohmann::json::array();
@@ -555,10 +554,14 @@ void NodeDaemon::StartSession(const std::string& name) {
   ++sessions_armed_;
   last_trigger_index_.reset();
   session_started_realtime_ = RealtimeNow();
-  // Continue after frames already in this folder (re-armed name, restarted daemon): never overwrite.
-  next_frame_index_ = sink_.NextFrameIndex(session_, config_.camera_id);
+  // Continue after frames and triggers already in this folder (re-armed name, restarted daemon):
+  // never overwrite a frame, never number a trigger twice.
+  const FrameSink::NextIndices next = sink_.NextIndicesOf(session_, config_.camera_id);
+  next_frame_index_ = next.frame;
+  (void)selector_.ResetSession(next.trigger);  // callers checked !busy()
   have_edge_sequence_ = false;
-  spdlog::info("session {} armed (frames from index {})", session_, next_frame_index_);
+  spdlog::info("session {} armed (frames from index {}, triggers from {})", session_, next_frame_index_,
+               next.trigger);
   SubmitManifest(false);
 }
 
@@ -575,6 +578,7 @@ void NodeDaemon::SubmitManifest(bool stopped) {
                              {"counters", CountersToJson(c)},
                              {"frames_saved", c.saved},
                              {"next_frame_index", next_frame_index_},
+                             {"next_trigger_index", selector_.triggers_started()},
                              {"cut_triggers", cut_triggers_},
                              {"timing", TimingJson()},
                              {"version", CamrigVersion()}};

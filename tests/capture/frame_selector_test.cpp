@@ -227,6 +227,17 @@ TEST(FrameSelector, ResetSessionRefusedWhileBusyThenRestartsIndices) {
   EXPECT_EQ(d.front().trigger_index, 0u);
 }
 
+TEST(FrameSelector, ResetSessionContinuesFromTheGivenTriggerIndex) {
+  FrameSelector s(Options(CaptureMode::kStill));
+  ASSERT_TRUE(s.ResetSession(41));  // a restarted node: triggers 0..40 of this session were numbered
+  std::vector<FrameDecision> d;
+  s.OnEdge(EdgeAt(kT0, 1), &d);
+  s.OnFrame(FrameAt(0), &d);
+  ASSERT_FALSE(d.empty());
+  EXPECT_EQ(d.front().trigger_index, 41u);
+  EXPECT_EQ(s.triggers_started(), 42u);
+}
+
 TEST(FrameSelector, EdgeReadAfterItsFrameLeftTheHistoryFailsInsteadOfKeepingALaterFrame) {
   FrameSelector s(Options(CaptureMode::kStill));  // history of 4
   std::vector<FrameDecision> d;

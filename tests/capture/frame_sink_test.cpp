@@ -68,6 +68,7 @@ class FrameSinkTest : public ::testing::Test {
     r.host = "node0";
     r.format = storage_.format;
     r.frame_index = index;
+    r.trigger_index = index;  // one frame per trigger
     r.capture_order = order;
     r.stem = "cam0_" + std::to_string(1000000 + index).substr(1);
     r.image = cv::Mat(height, width, CV_8UC1);
@@ -415,6 +416,28 @@ TEST_F(FrameSinkTest, FrameIndexContinuesAfterARestartWhileTheShareIsAway) {
   FrameSink second(storage_, spool_, &counters_);
   ASSERT_TRUE(second.Init().ok());
   EXPECT_EQ(second.NextFrameIndex("s1", "cam0"), 5u);
+  EXPECT_EQ(second.NextIndicesOf("s1", "cam0").trigger, 5u)
+      << "trigger indices continue from the spool's mark";
+}
+
+TEST_F(FrameSinkTest, TriggerIndexContinuesFromManifestsAndFrames) {
+  SetMarker(true);
+  FrameSink sink(storage_, spool_, &counters_);
+  ASSERT_TRUE(sink.Init().ok());
+  EXPECT_EQ(sink.NextIndicesOf("s1", "cam0").trigger, 0u);
+  // Frame 0 of trigger 7 (a burst, or triggers 0..6 had no frame): the next trigger is 8.
+  FrameRecord r = Record(0, 0);
+  r.trigger_index = 7;
+  bool spooled = false;
+  ASSERT_TRUE(sink.WriteFrame(r, Encode(r), &spooled).ok());
+  EXPECT_EQ(sink.NextIndicesOf("s1", "cam0").trigger, 8u);
+  // A trigger that failed after the last frame is known only to the manifest.
+  ASSERT_TRUE(sink.WriteManifest("s1", "cam0", R"({"next_frame_index": 1, "next_trigger_index": 12})").ok());
+  EXPECT_EQ(sink.NextIndicesOf("s1", "cam0").trigger, 12u);
+  FrameSink restarted(storage_, spool_, &counters_);
+  ASSERT_TRUE(restarted.Init().ok());
+  EXPECT_EQ(restarted.NextIndicesOf("s1", "cam0").trigger, 12u);
+  EXPECT_EQ(restarted.NextIndicesOf("s1", "cam0").frame, 1u);
 }
 
 TEST_F(FrameSinkTest, NewFramesQueueBehindTheSpoolSoTheShareGetsCaptureOrder) {

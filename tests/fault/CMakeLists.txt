@@ -1,5 +1,5 @@
 # The fault suite (ctest -L fault): real camrig-node processes, tmpfs shares, injected faults.
-# Needs root for the mounts (skips otherwise); about 2 minutes on 2 cores.
+# Needs root for the mounts (skips otherwise); about 3 minutes on 2 cores.
 if(TARGET camrig-node AND TARGET camrig)
   camrig_add_test(fault_suite_test
     SOURCES fault_harness.cpp fault_suite_test.cpp

@@ -269,11 +269,16 @@ void FaultTest::WaitSubscribers(std::size_t n) {
 void FaultTest::Pulses(OutputLine& line, int count, Nanos period) {
   // One period before the first pulse: a batch started right after the previous one (a fault injected
   // in between takes microseconds) would otherwise land inside the node's trigger lockout.
+  // A pulse never follows the previous one by less than half a period, even when this process woke
+  // late on a loaded machine (catching up would put two edges inside the node's lockout).
   Nanos next = MonotonicNow() + period;
+  Nanos last_rise = 0;
   for (int i = 0; i < count; ++i) {
+    if (last_rise != 0) next = std::max(next, last_rise + period / 2);
     SleepUntil(next);
     auto t = line.Drive(true);
     ASSERT_TRUE(t.ok());
+    last_rise = *t;
     SleepUntil(*t + std::min<Nanos>(5 * kNanosPerMilli, period / 2));
     ASSERT_TRUE(line.Drive(false).ok());
     next += period;

@@ -3,6 +3,7 @@
 // partial, spool left) and checks: frames on the share = frames the node accepted, no file ever
 // overwritten, no partial or temporary file under the session, spool drained, and verify's verdict.
 #include <gtest/gtest.h>
+#include <sys/statvfs.h>
 
 #include <filesystem>
 #include <fstream>
@@ -271,6 +272,100 @@ TEST_F(FaultSuite, TriggerStorm) {
   EXPECT_EQ(f.partial, 0);
   EXPECT_EQ(f.spool_left, 0);
   EXPECT_LT(drop_lines, 20) << "drops are summarised per second, not one line per frame";
+}
+
+// Issue 7's closing check: "a 1,000-trigger session with all faults injected in turn loses nothing it
+// accepted". One node, one share, one session: ten stretches of 100 triggers, each under another fault
+// of this suite, the node restarted three times (SIGTERM, SIGTERM with the share away, SIGKILL). The
+// share's files are hashed before each stretch; at the end every trigger has its frame, no recorded
+// file changed, nothing partial or hidden is left, the spool is empty and verify passes.
+TEST_F(FaultSuite, ThousandTriggersWithEveryFaultInTurn) {
+  if (!MountShare("128m")) GTEST_SKIP() << "cannot mount a tmpfs share: " << std::strerror(errno);
+  constexpr int kStretch = 100;
+  constexpr Nanos kPeriod = 30 * kNanosPerMilli;  // 1,000 triggers in 30 s
+  const std::string session = "marathon";
+  const NodeOptions o{.frame_rate = 80, .lockout_ms = 10};
+  auto node = StartArmed(session, o);
+  auto line = OpenTrigger();
+  std::map<std::string, std::uint64_t> kept;
+  int hidden = 0;
+  const auto stretch = [&](const char* fault) {
+    for (const auto& [path, hash] : Hashes(session)) kept.emplace(path, hash);  // the first version counts
+    Pulses(*line, kStretch, kPeriod);
+    std::cout << "marathon: " << kStretch << " triggers with " << fault << "\n";
+  };
+  const auto count_hidden = [&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    std::error_code ec;
+    for (fs::recursive_directory_iterator it(storage_, ec), end; !ec && it != end; it.increment(ec))
+      hidden += it->is_regular_file() ? 1 : 0;
+  };
+  const auto settle = [&] {  // every trigger so far saved, nothing queued
+    ASSERT_TRUE(node->WaitStatus([](const json& s) { return Drained(s); }, 30)) << node->Status().dump();
+  };
+  const auto rearm = [&] {
+    ASSERT_TRUE(node->WaitReady());
+    WaitSubscribers(1);
+    ASSERT_EQ(node->Arm(session), 200);
+  };
+
+  stretch("no fault");
+  SetMarker(false);
+  stretch("the storage marker removed");
+  SetMarker(true);
+
+  struct statvfs share {};
+  ASSERT_EQ(::statvfs(backing_.c_str(), &share), 0);
+  const auto used = static_cast<std::uint64_t>(share.f_blocks - share.f_bfree) * share.f_frsize;
+  ASSERT_TRUE(Run("mount -o remount,size=" + std::to_string(used + 256 * 1024) + " " + backing_));
+  stretch("the share full (ENOSPC)");
+  ASSERT_TRUE(Run("mount -o remount,size=128m " + backing_));
+
+  ASSERT_TRUE(Run("mount -o remount,bind,ro " + storage_));
+  stretch("the share read-only");
+  ASSERT_TRUE(Run("mount -o remount,bind,rw " + storage_));
+
+  UnbindShare();
+  stretch("the share unmounted under its mount point");
+  count_hidden();
+  ASSERT_TRUE(BindShare());
+
+  UnbindShare();
+  fs::remove(storage_);
+  stretch("the storage directory removed");
+  hidden += fs::exists(storage_) ? 1 : 0;  // re-created by the node
+  fs::remove_all(storage_);
+  fs::create_directories(storage_);
+  ASSERT_TRUE(BindShare());
+
+  settle();
+  ASSERT_EQ(node->Terminate(), 0) << node->Log();
+  node->Start();
+  rearm();
+  stretch("a restart (SIGTERM)");
+
+  settle();
+  ASSERT_EQ(node->Terminate(), 0) << node->Log();
+  UnbindShare();
+  node->Start();
+  rearm();
+  stretch("a restart while the share is away");
+  count_hidden();
+  ASSERT_TRUE(BindShare());
+
+  settle();
+  node->Kill();
+  node->Start();
+  rearm();
+  stretch("a restart after SIGKILL");
+  stretch("no fault");
+
+  constexpr int kTriggers = 10 * kStretch;
+  Figures f = Finish(*node, session, kTriggers, 2 * kStretch);
+  f.expected = kTriggers;
+  f.hidden = hidden;
+  f.overwritten = Overwritten(kept, Hashes(session));
+  ExpectLossless(f);
 }
 
 }  // namespace
