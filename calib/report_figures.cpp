@@ -190,7 +190,7 @@ cv::Mat ResidualField(const IntrinsicsResult& result) {
   const double scale = std::min(1.0, 900.0 / std::max(1, camera.width));
   const cv::Rect plot(60, 40, static_cast<int>(camera.width * scale),
                       static_cast<int>(camera.height * scale));
-  cv::Mat image(plot.br().y + 60, plot.br().x + 30, CV_8UC3, kWhite);
+  cv::Mat image(plot.br().y + 80, std::max(plot.br().x + 30, 720), CV_8UC3, kWhite);
   Title(image, "Residual vectors over the image (projected - detected), colour = view");
   cv::rectangle(image, plot, kBlack);
   const double exaggeration = Exaggeration(result, 0.03 * plot.width / scale);
