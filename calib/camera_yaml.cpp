@@ -54,7 +54,7 @@ Expected<CameraCalibration> ReadCameraYaml(const std::string& path) {
   CAMRIG_RETURN_IF_ERROR(
       root.CheckKnownKeys({"image_width", "image_height", "camera_name", "camera_matrix", "distortion_model",
                            "distortion_coefficients", "rectification_matrix", "projection_matrix", "rms_px",
-                           "views_used", "corners_used", "stddev", "provenance"}));
+                           "views_used", "corners_used", "stddev", "covariance", "provenance"}));
   CameraCalibration calibration;
   CameraIntrinsics& camera = calibration.intrinsics;
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_width", 1, 100000, &camera.width, true));
@@ -90,6 +90,16 @@ Expected<CameraCalibration> ReadCameraYaml(const std::string& path) {
       calibration.stddev[name] = value;
     }
   }
+  if (root.Has("covariance")) {
+    std::vector<double> data;
+    CAMRIG_RETURN_IF_ERROR(ReadMatrix(root, "covariance", 9, 9, &data));
+    Eigen::Matrix<double, 9, 9> covariance;
+    for (int i = 0; i < 81; ++i) covariance(i / 9, i % 9) = data[static_cast<std::size_t>(i)];
+    if ((covariance - covariance.transpose()).norm() > 1e-9 * covariance.norm()) {
+      return root.ErrorAt("covariance", "not symmetric; the file was edited inconsistently");
+    }
+    calibration.covariance = covariance;
+  }
   if (auto provenance = root.OptionalChild("provenance")) {
     CAMRIG_ASSIGN_OR_RETURN(calibration.provenance, ReadProvenance(*provenance));
   }
@@ -119,6 +129,11 @@ Status WriteCameraYaml(const std::string& path, const CameraCalibration& calibra
     if (it != calibration.stddev.end()) out << YAML::Key << name << YAML::Value << it->second;
   }
   out << YAML::EndMap;
+  if (calibration.covariance) {
+    std::vector<double> data(81);
+    for (int i = 0; i < 81; ++i) data[static_cast<std::size_t>(i)] = (*calibration.covariance)(i / 9, i % 9);
+    EmitMatrix(out, "covariance", 9, 9, data);
+  }
   out << YAML::EndMap;
   std::string text = out.c_str();
   text += "\n";

@@ -1,9 +1,11 @@
 // camera.yaml: the ROS camera_info layout (image_width, image_height, camera_matrix, distortion_model:
 // plumb_bob, distortion_coefficients, rectification_matrix, projection_matrix) plus camrig's evidence:
-// rms_px, views_used, corners_used, stddev (one standard deviation per parameter) and provenance
+// rms_px, views_used, corners_used, stddev (one standard deviation per parameter), covariance (the 9 x 9
+// covariance of fx fy cx cy k1 k2 p1 p2 k3, row-major, for calib/uncertainty.h) and provenance
 // (calib/provenance.h).
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <map>
 #include <optional>
@@ -20,8 +22,9 @@ struct CameraCalibration {
   double rms_px = 0;
   int views_used = 0;
   int corners_used = 0;
-  std::map<std::string, double> stddev;  // keys fx fy cx cy k1 k2 p1 p2 k3
-  std::optional<Provenance> provenance;  // written when set; read when present
+  std::map<std::string, double> stddev;                   // keys fx fy cx cy k1 k2 p1 p2 k3
+  std::optional<Eigen::Matrix<double, 9, 9>> covariance;  // same order; absent in plain camera_info files
+  std::optional<Provenance> provenance;                   // written when set; read when present
 };
 
 // The parameter names, in the order of camrig's parameter vector: fx fy cx cy k1 k2 p1 p2 k3.

@@ -1,5 +1,6 @@
 // camrig-calib pose | transform | merge: the window pose, pixels -> mm, and the multi-camera merge.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
@@ -17,7 +18,9 @@
 #include "calib/pose_yaml.h"
 #include "calib/report_figures.h"
 #include "calib/solver_log.h"
+#include "calib/strain.h"
 #include "calib/transform.h"
+#include "calib/uncertainty.h"
 #include "common/atomic_file.h"
 
 namespace camrig::calib {
@@ -73,6 +76,11 @@ std::string Lines(const std::vector<int>& lines) {
   return out;
 }
 
+bool EndsWithMat(const std::string& path) {
+  return path.size() > 4 &&
+         (path.substr(path.size() - 4) == ".mat" || path.substr(path.size() - 4) == ".MAT");
+}
+
 // ---- pose ----
 
 struct PoseArgs {
@@ -80,7 +88,43 @@ struct PoseArgs {
   WindowFlags window;
   bool verbose = false;
   std::string picture;
+  std::string uncertainty_map;
 };
+
+Status WritePng(const std::string& path, const cv::Mat& image) {
+  std::vector<std::uint8_t> png;
+  try {
+    cv::imencode(".png", image, png);
+  } catch (const cv::Exception& e) {
+    return Error(Errc::kInternal, path + ": " + e.what());
+  }
+  return WriteFileAtomic(path, png.data(), png.size());
+}
+
+// The mapping's uncertainty in the user's terms: the pose photo's centre in mm, and the map.
+Status ReportMappingUncertainty(const PoseArgs& args, const CameraIntrinsics& camera,
+                                const WindowPose& pose) {
+  if (!pose.mapping_covariance) {
+    std::printf("uncertainty in mm: not available (%s has no covariance; recalibrate with this camrig)\n",
+                args.camera.c_str());
+    if (args.uncertainty_map.empty()) return OkStatus();
+    return Error(Errc::kInvalidArgument,
+                 "--uncertainty-map needs the covariance that `intrinsics` writes into "
+                 "camera.yaml; " +
+                     args.camera + " has none");
+  }
+  const auto centre =
+      MappedPointCovariance(camera, pose.cam_from_world, pose.window, *pose.mapping_covariance,
+                            {0.5 * (camera.width - 1), 0.5 * (camera.height - 1)});
+  if (centre) {
+    std::printf("mapped position at the image centre: sigma x %.4f mm, y %.4f mm (intrinsics + pose)\n",
+                std::sqrt((*centre)(0, 0)), std::sqrt((*centre)(1, 1)));
+  }
+  if (args.uncertainty_map.empty()) return OkStatus();
+  const UncertaintyGrid grid =
+      ComputeUncertaintyGrid(camera, pose.cam_from_world, pose.window, *pose.mapping_covariance);
+  return WritePng(args.uncertainty_map, UncertaintyMap(grid, camera));
+}
 
 int RunPose(const PoseArgs& args) {
   constexpr const char* kCmd = "pose";
@@ -102,6 +146,7 @@ int RunPose(const PoseArgs& args) {
   if (grey.empty()) return Fail(kCmd, Error(Errc::kParse, args.image + ": cannot read the image"));
   PoseOptions options;
   options.window = *window;
+  options.intrinsics_covariance = calibration->covariance;
   auto pose = EstimateWindowPoseFromImage(grey, *board, calibration->intrinsics, options);
   if (!pose.ok()) return Fail(kCmd, std::move(pose).error().WithContext(args.image));
   Provenance provenance = NewProvenance("pose", *spec);
@@ -123,15 +168,9 @@ int RunPose(const PoseArgs& args) {
                  args.image.c_str());
   }
   if (!args.picture.empty()) {
-    std::vector<std::uint8_t> png;
-    try {
-      cv::imencode(".png", PosePicture(grey, calibration->intrinsics, pose->cam_from_world, *board), png);
-    } catch (const cv::Exception& e) {
-      return Fail(kCmd, Error(Errc::kInternal, args.picture + ": " + e.what()));
-    }
-    if (auto status = WriteFileAtomic(args.picture, png.data(), png.size()); !status.ok()) {
-      return Fail(kCmd, status.error());
-    }
+    auto status =
+        WritePng(args.picture, PosePicture(grey, calibration->intrinsics, pose->cam_from_world, *board));
+    if (!status.ok()) return Fail(kCmd, status.error());
   }
   if (auto status = WritePoseYaml(args.out, *pose); !status.ok()) return Fail(kCmd, status.error());
   const Eigen::Vector3d centre = pose->cam_from_world.SourceOrigin();
@@ -147,6 +186,9 @@ int RunPose(const PoseArgs& args) {
         "the board corners\n",
         pose->similarity->fit_rms_mm);
   }
+  if (auto status = ReportMappingUncertainty(args, calibration->intrinsics, *pose); !status.ok()) {
+    return Fail(kCmd, status.error());
+  }
   std::printf("wrote %s\n", args.out.c_str());
   return kExitOk;
 }
@@ -159,7 +201,19 @@ struct TransformArgs {
   std::string format = "auto";
   WindowFlags window;
   GeoPivOptions geopiv;
+  bool uncertainty = false;
 };
+
+// sx_mm, sy_mm per mapped point, from pose.yaml's mapping_covariance.
+void AddSigmas(const PixelField& field, const CameraIntrinsics& camera, const WindowPose& pose,
+               const std::optional<FlatWindow>& window, TransformResult* result) {
+  for (std::size_t i = 0; i < result->mapped.size(); ++i) {
+    if (!result->mapped[i]) continue;
+    const auto cov = MappedPointCovariance(camera, pose.cam_from_world, window, *pose.mapping_covariance,
+                                           field.points[i].pixel);
+    if (cov) result->mapped[i]->sigma_mm = Eigen::Vector2d(std::sqrt((*cov)(0, 0)), std::sqrt((*cov)(1, 1)));
+  }
+}
 
 int RunTransform(const TransformArgs& args) {
   constexpr const char* kCmd = "transform";
@@ -222,9 +276,19 @@ int RunTransform(const TransformArgs& args) {
                                     .WithContext(std::string("read as ") + FieldFormatName(input_format) +
                                                  " (detected; give --format to override)"));
   }
-  const TransformResult result = TransformField(*field, *mapper);
-  const bool mat_out = args.out.size() > 4 && (args.out.substr(args.out.size() - 4) == ".mat" ||
-                                               args.out.substr(args.out.size() - 4) == ".MAT");
+  TransformResult result = TransformField(*field, *mapper);
+  if (args.uncertainty) {
+    if (*method != MappingMethod::kRay || !pose->mapping_covariance) {
+      return Fail(kCmd,
+                  Error(Errc::kInvalidArgument,
+                        *method != MappingMethod::kRay
+                            ? std::string("--uncertainty needs --method ray")
+                            : args.pose + ": no mapping_covariance; run `pose` again with a camera.yaml "
+                                          "that has a covariance (written by `intrinsics`)"));
+    }
+    AddSigmas(*field, camera, *pose, window, &result);
+  }
+  const bool mat_out = EndsWithMat(args.out);
   if (auto status = mat_out ? WriteWorldMat(args.out, *field, result.mapped)
                             : WriteWorldCsv(args.out, *field, result.mapped);
       !status.ok())
@@ -259,7 +323,35 @@ struct MergeArgs {
   double grid_mm = 0;
   std::string out;
   std::vector<std::string> inputs;
+  std::string strain_out, strain_picture;
+  std::string strain_component = "gmax";
 };
+
+// --strain / --strain-picture: the strain on the merged grid, written and drawn.
+int WriteStrain(const MergeArgs& args, const MergeResult& merged) {
+  constexpr const char* kCmd = "merge";
+  auto component = ParseStrainComponent(args.strain_component);
+  if (!component.ok()) return Fail(kCmd, component.error());
+  auto strain = ComputeStrain(merged);
+  if (!strain.ok()) return Fail(kCmd, strain.error());
+  if (!args.strain_out.empty()) {
+    auto status = EndsWithMat(args.strain_out) ? WriteStrainMat(args.strain_out, *strain)
+                                               : WriteStrainCsv(args.strain_out, *strain);
+    if (!status.ok()) return Fail(kCmd, status.error());
+  }
+  if (!args.strain_picture.empty()) {
+    auto status = WritePng(args.strain_picture, StrainMap(*strain, *component));
+    if (!status.ok()) return Fail(kCmd, status.error());
+  }
+  std::printf(
+      "strain (3x3 least-squares gradient, small strain, tension positive): %d interior cells, %d at an "
+      "edge or hole (one-sided fit, flag 1), %d undetermined (flag 2)\n",
+      strain->interior, strain->edge, strain->undetermined);
+  for (const auto& path : {args.strain_out, args.strain_picture}) {
+    if (!path.empty()) std::printf("wrote %s\n", path.c_str());
+  }
+  return kExitOk;
+}
 
 int RunMerge(const MergeArgs& args) {
   constexpr const char* kCmd = "merge";
@@ -272,6 +364,9 @@ int RunMerge(const MergeArgs& args) {
   auto result = MergeFields(cameras, args.grid_mm);
   if (!result.ok()) return Fail(kCmd, result.error());
   if (auto status = WriteMergedCsv(args.out, *result); !status.ok()) return Fail(kCmd, status.error());
+  if (!args.strain_out.empty() || !args.strain_picture.empty()) {
+    if (const int code = WriteStrain(args, *result); code != kExitOk) return code;
+  }
   std::printf("merge: %zu fields, %zu cells of %g mm, %d seen by two or more cameras\n", cameras.size(),
               result->cells.size(), args.grid_mm, result->overlap_cells);
   if (result->overlap_cells > 0) {
@@ -300,6 +395,8 @@ void AddPoseCommand(CLI::App& app, int& exit_code) {
   args->window.Add(sub, "the board was photographed through (board on its inner face)");
   sub->add_flag("--verbose", args->verbose, "show the solver's own log");
   sub->add_option("--picture", args->picture, "PNG: the photo with the board outline and world axes drawn");
+  sub->add_option("--uncertainty-map", args->uncertainty_map,
+                  "PNG: the 1-sigma error of the mapped position (mm) over the image");
   sub->callback([args, &exit_code] { exit_code = RunPose(*args); });
 }
 
@@ -324,6 +421,8 @@ void AddTransformCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--geopiv-def", args->geopiv.deformed_image,
                   "GeoPIV-RG deformed image, 1-based (default last)");
   args->window.Add(sub, "between camera and soil, if the pose photo was taken without it");
+  sub->add_flag("--uncertainty", args->uncertainty,
+                "add sx_mm, sy_mm: each point's standard deviation from the calibration and pose");
   sub->callback([args, &exit_code] { exit_code = RunTransform(*args); });
 }
 
@@ -334,6 +433,12 @@ void AddMergeCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--grid-mm", args->grid_mm, "Grid cell size (mm)")->required();
   sub->add_option("--out", args->out, "Merged CSV to write")->required();
   sub->add_option("WORLD_CSV", args->inputs, "World CSVs from `transform`, one per camera")->required();
+  sub->add_option("--strain", args->strain_out,
+                  "Strain CSV to write on the merged grid (exx, eyy, gxy, gmax, evol, flag); a .mat name "
+                  "writes MATLAB columns");
+  sub->add_option("--strain-picture", args->strain_picture, "PNG: a colour map of one strain component");
+  sub->add_option("--strain-component", args->strain_component,
+                  "exx, eyy, gxy, gmax (default) or evol, for --strain-picture");
   sub->callback([args, &exit_code] { exit_code = RunMerge(*args); });
 }
 

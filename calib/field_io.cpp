@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -564,6 +565,9 @@ Status WriteWorldCsv(const std::string& path, const PixelField& field,
   }
   header.insert(header.end(), {"x_mm", "y_mm"});
   if (field.has_displacement) header.insert(header.end(), {"dx_mm", "dy_mm"});
+  const bool sigmas = std::any_of(mapped.begin(), mapped.end(),
+                                  [](const std::optional<WorldPoint>& p) { return p && p->sigma_mm; });
+  if (sigmas) header.insert(header.end(), {"sx_mm", "sy_mm"});
   const bool flags = std::any_of(mapped.begin(), mapped.end(),
                                  [](const std::optional<WorldPoint>& p) { return p && p->outside_image; });
   if (flags) header.push_back("outside_image");
@@ -597,6 +601,12 @@ Status WriteWorldCsv(const std::string& path, const PixelField& field,
       }
       row.push_back(FormatNumber(mapped[i]->displacement_mm->x()));
       row.push_back(FormatNumber(mapped[i]->displacement_mm->y()));
+    }
+    if (sigmas) {
+      const Eigen::Vector2d sigma =
+          mapped[i]->sigma_mm.value_or(Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()));
+      row.push_back(FormatNumber(sigma.x()));
+      row.push_back(FormatNumber(sigma.y()));
     }
     if (flags) {
       row.push_back(mapped[i]->outside_image ? "1" : "0");
@@ -654,6 +664,31 @@ Expected<std::vector<WorldSample>> ReadWorldMat(const std::string& path) {
 }  // namespace
 #endif
 
+Status WriteMatColumns(const std::string& path,
+                       std::vector<std::pair<std::string, std::vector<double>>> columns) {
+#ifndef CAMRIG_WITH_MATIO
+  (void)columns;
+  return Error(Errc::kUnavailable, path + ": .mat output needs camrig built with matio (libmatio-dev)");
+#else
+  const std::string temporary = path + ".tmp";
+  {
+    MatFile mat(Mat_CreateVer(temporary.c_str(), nullptr, MAT_FT_MAT5));
+    if (!mat) return Error(Errc::kIo, temporary + ": cannot create .mat file");
+    for (auto& [name, values] : columns) {
+      if (auto status = WriteMatColumn(mat.get(), path, name.c_str(), std::move(values)); !status.ok()) {
+        std::remove(temporary.c_str());
+        return status;
+      }
+    }
+  }
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    std::remove(temporary.c_str());
+    return Error(Errc::kIo, path + ": cannot rename " + temporary + " into place");
+  }
+  return OkStatus();
+#endif
+}
+
 Status WriteWorldMat(const std::string& path, const PixelField& field,
                      const std::vector<std::optional<WorldPoint>>& mapped) {
 #ifndef CAMRIG_WITH_MATIO
@@ -665,10 +700,13 @@ Status WriteWorldMat(const std::string& path, const PixelField& field,
     return Error(Errc::kInternal, "WriteWorldMat: " + std::to_string(mapped.size()) + " mapped points for " +
                                       std::to_string(field.points.size()) + " inputs");
   }
-  std::vector<std::pair<const char*, std::vector<double>>> columns = {{"u_px", {}}, {"v_px", {}}};
+  std::vector<std::pair<std::string, std::vector<double>>> columns = {{"u_px", {}}, {"v_px", {}}};
   if (field.has_displacement) columns.insert(columns.end(), {{"du_px", {}}, {"dv_px", {}}});
   columns.insert(columns.end(), {{"x_mm", {}}, {"y_mm", {}}});
   if (field.has_displacement) columns.insert(columns.end(), {{"dx_mm", {}}, {"dy_mm", {}}});
+  const bool sigmas = std::any_of(mapped.begin(), mapped.end(),
+                                  [](const std::optional<WorldPoint>& p) { return p && p->sigma_mm; });
+  if (sigmas) columns.insert(columns.end(), {{"sx_mm", {}}, {"sy_mm", {}}});
   columns.insert(columns.end(), {{"outside_image", {}}, {"source_line", {}}});
   for (std::size_t i = 0; i < mapped.size(); ++i) {
     if (!mapped[i]) continue;
@@ -686,25 +724,16 @@ Status WriteWorldMat(const std::string& path, const PixelField& field,
       columns[c++].second.push_back(mapped[i]->displacement_mm->x());
       columns[c++].second.push_back(mapped[i]->displacement_mm->y());
     }
+    if (sigmas) {
+      const Eigen::Vector2d sigma =
+          mapped[i]->sigma_mm.value_or(Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()));
+      columns[c++].second.push_back(sigma.x());
+      columns[c++].second.push_back(sigma.y());
+    }
     columns[c++].second.push_back(mapped[i]->outside_image ? 1.0 : 0.0);
     columns[c++].second.push_back(point.source_line);
   }
-  const std::string temporary = path + ".tmp";
-  {
-    MatFile mat(Mat_CreateVer(temporary.c_str(), nullptr, MAT_FT_MAT5));
-    if (!mat) return Error(Errc::kIo, temporary + ": cannot create .mat file");
-    for (auto& [name, values] : columns) {
-      if (auto status = WriteMatColumn(mat.get(), path, name, std::move(values)); !status.ok()) {
-        std::remove(temporary.c_str());
-        return status;
-      }
-    }
-  }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    std::remove(temporary.c_str());
-    return Error(Errc::kIo, path + ": cannot rename " + temporary + " into place");
-  }
-  return OkStatus();
+  return WriteMatColumns(path, std::move(columns));
 #endif
 }
 

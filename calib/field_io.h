@@ -19,6 +19,7 @@
 #include <Eigen/Core>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/status.h"
@@ -74,19 +75,27 @@ struct WorldPoint {
   Eigen::Vector2d position_mm = Eigen::Vector2d::Zero();
   std::optional<Eigen::Vector2d> displacement_mm;
   bool outside_image = false;  // the pixel (or its displaced position) lies outside the calibrated image
+  std::optional<Eigen::Vector2d> sigma_mm;  // standard deviations of position_mm (calib/uncertainty.h)
 };
 
 // Writes the input's columns, then u_px,v_px[,du_px,dv_px] (unless the input already had them), then
-// x_mm,y_mm[,dx_mm,dy_mm], then outside_image (0/1) when any point is flagged. `mapped[i]` belongs to
+// x_mm,y_mm[,dx_mm,dy_mm], then sx_mm,sy_mm when points carry sigma_mm, then outside_image (0/1) when any
+// point is flagged. `mapped[i]` belongs to
 // field.points[i]; rows without a mapping are left out.
 Status WriteWorldCsv(const std::string& path, const PixelField& field,
                      const std::vector<std::optional<WorldPoint>>& mapped);
 
 // The same as a MATLAB .mat file (needs matio): one N x 1 double column per output column (u_px, v_px,
-// [du_px, dv_px,] x_mm, y_mm, [dx_mm, dy_mm,] outside_image, source_line), written to a temporary file and
+// [du_px, dv_px,] x_mm, y_mm, [dx_mm, dy_mm,] [sx_mm, sy_mm,] outside_image, source_line), written to a
+// temporary file and
 // renamed into place.
 Status WriteWorldMat(const std::string& path, const PixelField& field,
                      const std::vector<std::optional<WorldPoint>>& mapped);
+
+// Named N x 1 double columns as a MATLAB .mat file (needs matio), written to `path`.tmp and renamed into
+// place.
+Status WriteMatColumns(const std::string& path,
+                       std::vector<std::pair<std::string, std::vector<double>>> columns);
 
 // A world-frame field as `transform` wrote it: x_mm,y_mm,dx_mm,dy_mm by name (other columns ignored); a .mat
 // file (by its content) is read as WriteWorldMat wrote it.

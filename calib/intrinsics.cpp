@@ -387,6 +387,7 @@ Status Refine(IntrinsicsResult* result, const CharucoBoard& board, const Intrins
     const Eigen::Index k = static_cast<Eigen::Index>(i);
     result->calibration.stddev[IntrinsicParameterNames()[i]] = std::sqrt(covariance(k, k));
   }
+  result->calibration.covariance = covariance.topLeftCorner<9, 9>();
   double sum_sq = 0;
   int usable = 0;
   for (std::size_t v = 0; v < result->views.size(); ++v) {

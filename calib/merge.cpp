@@ -12,6 +12,7 @@ namespace {
 
 struct CameraCell {
   Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  Eigen::Vector2d position_sum = Eigen::Vector2d::Zero();
   int count = 0;
 };
 
@@ -41,10 +42,12 @@ Expected<MergeResult> MergeFields(const std::vector<std::vector<WorldSample>>& c
       }
       CameraCell& cell = grid[{static_cast<long>(fy), static_cast<long>(fx)}][c];
       cell.sum += sample.displacement_mm;
+      cell.position_sum += sample.position_mm;
       ++cell.count;
     }
   }
   MergeResult result;
+  result.grid_mm = grid_mm;
   double spread_sum = 0;
   for (const auto& [key, per_camera] : grid) {
     MergedCell cell;
@@ -55,8 +58,10 @@ Expected<MergeResult> MergeFields(const std::vector<std::vector<WorldSample>>& c
     std::vector<Eigen::Vector2d> means;
     for (const auto& [camera, acc] : per_camera) {
       means.push_back(acc.sum / acc.count);
+      cell.centroid_mm += acc.position_sum / acc.count;
       cell.n_samples += acc.count;
     }
+    cell.centroid_mm /= static_cast<double>(means.size());
     cell.n_cameras = static_cast<int>(means.size());
     Eigen::Vector2d total = Eigen::Vector2d::Zero();
     for (const auto& m : means) total += m;

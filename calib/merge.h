@@ -22,6 +22,9 @@ namespace camrig::calib {
 struct MergedCell {
   long ix = 0, iy = 0;
   Eigen::Vector2d centre_mm = Eigen::Vector2d::Zero();
+  // Where the displacement was measured: per camera the mean of its sample positions, then the mean over
+  // cameras (the same averaging as displacement_mm, so a linear field's value is exact there).
+  Eigen::Vector2d centroid_mm = Eigen::Vector2d::Zero();
   Eigen::Vector2d displacement_mm = Eigen::Vector2d::Zero();
   int n_cameras = 0;
   int n_samples = 0;
@@ -29,6 +32,7 @@ struct MergedCell {
 };
 
 struct MergeResult {
+  double grid_mm = 0;
   std::vector<MergedCell> cells;    // sorted by iy, then ix
   int overlap_cells = 0;            // cells seen by two or more cameras
   double mean_disagreement_mm = 0;  // mean of spread_mm over the overlap cells

@@ -12,6 +12,7 @@
 #include "calib/board_check.h"
 #include "calib/charuco_detection.h"
 #include "calib/reprojection_cost.h"
+#include "calib/uncertainty.h"
 
 namespace camrig::calib {
 namespace {
@@ -102,6 +103,9 @@ Expected<PoseSolve> SolvePose(const CameraIntrinsics& camera, const std::vector<
   solver_options.gradient_tolerance = 1e-15;
   solver_options.parameter_tolerance = 1e-15;
   solver_options.logging_type = ceres::SILENT;
+  // Started at (or next to) the minimum, the first trust-region steps are far too long and land where a
+  // corner cannot be projected; let the radius shrink instead of giving up after Ceres' default 5 such steps.
+  solver_options.max_num_consecutive_invalid_steps = 50;
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, &problem, &summary);
   if (!summary.IsSolutionUsable())
@@ -243,6 +247,18 @@ Expected<WindowPose> EstimateWindowPose(const CharucoBoard& board, const CameraI
   }
   auto similarity = FitSimilarity(camera, pixels, world_xy);
   if (similarity.ok()) pose.similarity = *similarity;
+  if (options.intrinsics_covariance) {
+    PoseOptions fixed_intrinsics = options;
+    fixed_intrinsics.intrinsics_covariance.reset();
+    const auto resolve = [&](const CameraIntrinsics& other) -> Expected<Rigid3d> {
+      CAMRIG_ASSIGN_OR_RETURN(const WindowPose moved,
+                              EstimateWindowPose(board, other, ids, corners_px, fixed_intrinsics));
+      return moved.cam_from_world;
+    };
+    CAMRIG_ASSIGN_OR_RETURN(pose.mapping_covariance,
+                            JointMappingCovariance(camera, *options.intrinsics_covariance,
+                                                   pose.cam_from_world, pose.covariance, resolve));
+  }
   return pose;
 }
 

@@ -34,6 +34,8 @@ struct PoseOptions {
   double huber_px = 1.0;             // robust loss scale of the first refinement
   double outlier_px = 1.0;  // corners with a larger residual (and > 5 x RMS) are dropped, then re-solved
   int min_corners = 6;
+  // camera.yaml's covariance: when given, the pose also gets mapping_covariance (calib/uncertainty.h).
+  std::optional<Eigen::Matrix<double, 9, 9>> intrinsics_covariance;
 };
 
 struct WindowPose {
@@ -45,6 +47,9 @@ struct WindowPose {
   // scaled by σ² = Σr² / (2N − 6).
   std::array<double, 6> stddev{};
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();  // not kept in pose.yaml
+  // Intrinsics and pose jointly, the intrinsics' error carried through the pose solve (calib/uncertainty.h);
+  // pose.yaml's mapping_covariance. Set when PoseOptions::intrinsics_covariance was given.
+  std::optional<Eigen::Matrix<double, 15, 15>> mapping_covariance;
   std::optional<FlatWindow> window;
   // The paper's rotation + scale + translation fitted to the same corners, for `transform --method
   // similarity`.

@@ -70,6 +70,13 @@ Status WritePoseYaml(const std::string& path, const WindowPose& pose) {
         << "\n  rotation_rad: " << Num(s.rotation_rad) << "\n  translation_mm: " << List(s.translation_mm)
         << "\n  fit_rms_mm: " << Num(s.fit_rms_mm) << "\n  points_used: " << s.points_used << "\n";
   }
+  if (pose.mapping_covariance) {
+    Eigen::Matrix<double, 225, 1> values;
+    for (int i = 0; i < 225; ++i) values[i] = (*pose.mapping_covariance)(i / 15, i % 15);
+    out << "# intrinsics (fx fy cx cy k1 k2 p1 p2 k3) and local pose (dθ rad, dt mm) jointly, row-major: "
+           "calib/uncertainty.h\n";
+    out << "mapping_covariance:\n  rows: 15\n  cols: 15\n  data: " << List(values) << "\n";
+  }
   if (pose.provenance) out << ProvenanceYaml(*pose.provenance);
   return WriteFileAtomic(path, out.str());
 }
@@ -77,9 +84,10 @@ Status WritePoseYaml(const std::string& path, const WindowPose& pose) {
 Expected<WindowPose> ReadPoseYaml(const std::string& path) {
   CAMRIG_ASSIGN_OR_RETURN(const YamlNode root, LoadYamlFile(path));
   if (!root.IsMap()) return root.ErrorAt("", "expected a mapping (a pose.yaml written by camrig-calib pose)");
-  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys(
-      {"image_width", "image_height", "rvec", "tvec_mm", "rotation", "camera_position_mm", "rms_px",
-       "corners_used", "corners_rejected", "stddev", "window", "similarity", "provenance"}));
+  CAMRIG_RETURN_IF_ERROR(
+      root.CheckKnownKeys({"image_width", "image_height", "rvec", "tvec_mm", "rotation", "camera_position_mm",
+                           "rms_px", "corners_used", "corners_rejected", "stddev", "window", "similarity",
+                           "mapping_covariance", "provenance"}));
   WindowPose pose;
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_width", 0, 1 << 20, &pose.image_width, false));
   CAMRIG_RETURN_IF_ERROR(root.GetInRange("image_height", 0, 1 << 20, &pose.image_height, false));
@@ -137,6 +145,23 @@ Expected<WindowPose> ReadPoseYaml(const std::string& path) {
     CAMRIG_RETURN_IF_ERROR(similarity->GetOptional("fit_rms_mm", &s.fit_rms_mm));
     CAMRIG_RETURN_IF_ERROR(similarity->GetOptional("points_used", &s.points_used));
     pose.similarity = s;
+  }
+  if (const auto covariance = root.OptionalChild("mapping_covariance")) {
+    CAMRIG_RETURN_IF_ERROR(covariance->CheckKnownKeys({"rows", "cols", "data"}));
+    int rows = 0, cols = 0;
+    std::vector<double> data;
+    CAMRIG_RETURN_IF_ERROR(covariance->Get("rows", &rows));
+    CAMRIG_RETURN_IF_ERROR(covariance->Get("cols", &cols));
+    CAMRIG_RETURN_IF_ERROR(covariance->Get("data", &data));
+    if (rows != 15 || cols != 15 || data.size() != 225) {
+      return covariance->ErrorAt("data", "expected a 15x15 matrix (rows: 15, cols: 15, 225 values)");
+    }
+    Eigen::Matrix<double, 15, 15> c;
+    for (int i = 0; i < 225; ++i) c(i / 15, i % 15) = data[static_cast<std::size_t>(i)];
+    if (!c.allFinite() || (c - c.transpose()).norm() > 1e-9 * c.norm()) {
+      return covariance->ErrorAt("data", "not a finite symmetric matrix; the file was edited inconsistently");
+    }
+    pose.mapping_covariance = c;
   }
   if (const auto provenance = root.OptionalChild("provenance")) {
     CAMRIG_ASSIGN_OR_RETURN(pose.provenance, ReadProvenance(*provenance));

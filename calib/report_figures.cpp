@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
@@ -412,6 +413,234 @@ cv::Mat PosePicture(const cv::Mat& photo, const CameraIntrinsics& camera, const 
            (BoardLooksUpsideDown(camera, cam_from_world, board) ? " - BOARD UPSIDE DOWN?" : ""),
        {8, static_cast<int>(28 * font)}, font * 0.8, kBlack, thickness);
   return image;
+}
+
+// ---- strain ----
+
+namespace {
+
+// Blue (negative) - white (0) - red (positive), t in [-1, 1].
+cv::Scalar Diverging(double t) {
+  t = std::clamp(t, -1.0, 1.0);
+  const double w = 1 - std::abs(t);
+  return t < 0 ? cv::Scalar(255, 80 + 175 * w, 30 + 225 * w) : cv::Scalar(30 + 225 * w, 80 + 175 * w, 255);
+}
+
+cv::Scalar Viridis(double t) {
+  static const cv::Mat colours = [] {
+    cv::Mat ramp(256, 1, CV_8UC1), out;
+    for (int i = 0; i < 256; ++i) ramp.at<std::uint8_t>(i) = static_cast<std::uint8_t>(i);
+    cv::applyColorMap(ramp, out, cv::COLORMAP_VIRIDIS);
+    return out;
+  }();
+  const cv::Vec3b c = colours.at<cv::Vec3b>(std::clamp(static_cast<int>(std::lround(t * 255)), 0, 255));
+  return cv::Scalar(c[0], c[1], c[2]);
+}
+
+const char* StrainTitle(StrainComponent component) {
+  switch (component) {
+    case StrainComponent::kExx:
+      return "Normal strain exx";
+    case StrainComponent::kEyy:
+      return "Normal strain eyy";
+    case StrainComponent::kGxy:
+      return "Engineering shear strain gxy";
+    case StrainComponent::kGmax:
+      return "Maximum shear strain gmax";
+    case StrainComponent::kEvol:
+      return "Volumetric strain evol = exx + eyy";
+  }
+  return "Strain";
+}
+
+}  // namespace
+
+cv::Mat StrainMap(const StrainField& field, StrainComponent component) {
+  const double g = field.grid_mm;
+  long ix0 = 0, ix1 = 0, iy0 = 0, iy1 = 0;
+  double peak = 0;
+  for (std::size_t k = 0; k < field.cells.size(); ++k) {
+    const StrainCell& c = field.cells[k];
+    ix0 = k ? std::min(ix0, c.ix) : c.ix;
+    ix1 = k ? std::max(ix1, c.ix) : c.ix;
+    iy0 = k ? std::min(iy0, c.iy) : c.iy;
+    iy1 = k ? std::max(iy1, c.iy) : c.iy;
+    const double v = StrainValue(c, component);
+    if (std::isfinite(v)) peak = std::max(peak, std::abs(v));
+  }
+  if (!(peak > 0)) peak = 1e-6;
+  const bool signed_scale = component != StrainComponent::kGmax;
+  const double x0 = static_cast<double>(ix0) * g, y0 = static_cast<double>(iy0) * g;
+  const double width_mm = static_cast<double>(ix1 - ix0 + 1) * g;
+  const double height_mm = static_cast<double>(iy1 - iy0 + 1) * g;
+  const double scale = std::min(860.0 / width_mm, 560.0 / height_mm);  // canvas px per mm
+  const cv::Rect plot(70, 50, std::max(1, static_cast<int>(width_mm * scale)),
+                      std::max(1, static_cast<int>(height_mm * scale)));
+  cv::Mat image(plot.br().y + 96, std::max(plot.br().x + 150, 760), CV_8UC3, kWhite);
+  const auto to_canvas = [&](double x, double y) {
+    return cv::Point(plot.x + static_cast<int>(std::lround((x - x0) * scale)),
+                     plot.br().y - static_cast<int>(std::lround((y - y0) * scale)));
+  };
+  Title(image,
+        std::string(StrainTitle(component)) + " (%) on the " + Fixed(g, g < 1 ? 2 : 1) + " mm merge grid");
+  CentredText(image, "3x3 least-squares gradient; small strain, tension positive; world frame, y up",
+              {image.cols / 2, 36}, 0.4);
+  cv::rectangle(image, plot, cv::Scalar(235, 235, 235), cv::FILLED);
+  for (const StrainCell& c : field.cells) {
+    const double x = static_cast<double>(c.ix) * g, y = static_cast<double>(c.iy) * g;
+    const cv::Point a = to_canvas(x, y + g), b = to_canvas(x + g, y);
+    const double v = StrainValue(c, component);
+    if (c.flag == StrainFlag::kUndetermined || !std::isfinite(v)) {
+      cv::rectangle(image, a, b, cv::Scalar(190, 190, 190), cv::FILLED);
+      cv::line(image, a, b, kRed);
+      cv::line(image, {a.x, b.y}, {b.x, a.y}, kRed);
+      continue;
+    }
+    cv::rectangle(image, a, b, signed_scale ? Diverging(v / peak) : Viridis(v / peak), cv::FILLED);
+    if (c.flag == StrainFlag::kEdge) cv::line(image, {a.x, b.y}, {b.x, a.y}, kBlack);
+  }
+  cv::rectangle(image, plot, kBlack);
+  // Axes in world mm.
+  const double step_x = TickStep(width_mm), step_y = TickStep(height_mm);
+  for (double x = std::ceil(x0 / step_x) * step_x; x <= x0 + width_mm + 1e-9; x += step_x) {
+    const cv::Point p = to_canvas(x, y0);
+    cv::line(image, p, p + cv::Point(0, 4), kBlack);
+    CentredText(image, Fixed(std::abs(x) < 1e-9 ? 0.0 : x, Decimals(step_x)), {p.x, p.y + 14}, 0.35);
+  }
+  for (double y = std::ceil(y0 / step_y) * step_y; y <= y0 + height_mm + 1e-9; y += step_y) {
+    const cv::Point p = to_canvas(x0, y);
+    cv::line(image, p, p - cv::Point(4, 0), kBlack);
+    Text(image, Fixed(std::abs(y) < 1e-9 ? 0.0 : y, Decimals(step_y)), {plot.x - 52, p.y + 4}, 0.35);
+  }
+  CentredText(image, "x (mm)", {plot.x + plot.width / 2, plot.br().y + 30}, 0.42);
+  Text(image, "y (mm)", {8, plot.y - 6}, 0.42);
+  // Scale bar (mm) and the legend for the marks.
+  const double bar_mm = TickStep(width_mm / 10, 1);  // a round length of 10-25 % of the width
+  const int bar_px = static_cast<int>(std::lround(bar_mm * scale));
+  const cv::Point bar_at(plot.x, plot.br().y + 56);
+  cv::rectangle(image, bar_at, bar_at + cv::Point(bar_px, 6), kBlack, cv::FILLED);
+  Text(image, Fixed(bar_mm, Decimals(bar_mm)) + " mm", bar_at + cv::Point(bar_px + 8, 8), 0.42);
+  const cv::Point legend(plot.x + bar_px + 90, plot.br().y + 64);
+  cv::rectangle(image, legend - cv::Point(0, 12), legend + cv::Point(14, 2), kWhite, cv::FILLED);
+  cv::line(image, legend + cv::Point(0, 2), legend + cv::Point(14, -12), kBlack);
+  Text(image, "edge of field or hole (one-sided fit): " + std::to_string(field.edge),
+       legend + cv::Point(20, 0), 0.4);
+  const cv::Point cross = legend + cv::Point(0, 20);
+  cv::rectangle(image, cross - cv::Point(0, 12), cross + cv::Point(14, 2), cv::Scalar(190, 190, 190),
+                cv::FILLED);
+  cv::line(image, cross - cv::Point(0, 12), cross + cv::Point(14, 2), kRed);
+  Text(image,
+       "undetermined: " + std::to_string(field.undetermined) +
+           "   interior cells: " + std::to_string(field.interior),
+       cross + cv::Point(20, 0), 0.4);
+  // Colour bar in %.
+  const cv::Rect bar(plot.br().x + 24, plot.y, 20, std::max(plot.height, 120));
+  const double low = signed_scale ? -peak : 0;
+  for (int y = 0; y < bar.height; ++y) {
+    const double v = peak - (peak - low) * y / std::max(1, bar.height - 1);
+    cv::line(image, {bar.x, bar.y + y}, {bar.br().x, bar.y + y},
+             signed_scale ? Diverging(v / peak) : Viridis(v / peak));
+  }
+  cv::rectangle(image, bar, kBlack);
+  const double step_v = TickStep((peak - low) * 100, 4);
+  for (double v = std::ceil(low * 100 / step_v) * step_v; v <= peak * 100 + 1e-12; v += step_v) {
+    const int y = bar.y + static_cast<int>(std::lround((peak - v / 100) / (peak - low) * (bar.height - 1)));
+    cv::line(image, {bar.br().x, y}, {bar.br().x + 4, y}, kBlack);
+    Text(image, Fixed(std::abs(v) < 1e-12 ? 0.0 : v, Decimals(step_v)), {bar.br().x + 7, y + 4}, 0.38);
+  }
+  Text(image, "%", {bar.x + 4, bar.y - 8}, 0.42);
+  return image;
+}
+
+// ---- uncertainty ----
+
+namespace {
+
+// `values` on a grid of image cells (row-major; NaN drawn grey) over the image frame, viridis from 0 to the
+// largest value, the colour bar in value * unit_factor.
+cv::Mat PixelGridMap(const std::vector<double>& values, int cols, int rows, double step_px,
+                     const CameraIntrinsics& camera, const std::string& title, const std::string& subtitle,
+                     const std::string& unit, double unit_factor) {
+  const double scale = std::min(1.0, 800.0 / std::max(1, camera.width));
+  const cv::Rect plot(60, 72, std::max(1, static_cast<int>(camera.width * scale)),
+                      std::max(1, static_cast<int>(camera.height * scale)));
+  cv::Mat image(plot.br().y + 50, std::max(plot.br().x + 130, 760), CV_8UC3, kWhite);
+  Title(image, title);
+  CentredText(image, subtitle, {image.cols / 2, 38}, 0.4);
+  double peak = 0;
+  for (double s : values) {
+    if (std::isfinite(s)) peak = std::max(peak, s);
+  }
+  if (!(peak > 0)) peak = 1e-9;
+  const double cell = step_px * scale;
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      const double s = values[static_cast<std::size_t>(r * cols + c)];
+      const cv::Point a(plot.x + static_cast<int>(c * cell), plot.y + static_cast<int>(r * cell));
+      const cv::Point b(plot.x + static_cast<int>((c + 1) * cell), plot.y + static_cast<int>((r + 1) * cell));
+      cv::rectangle(image, a, b, std::isfinite(s) ? Viridis(s / peak) : cv::Scalar(190, 190, 190),
+                    cv::FILLED);
+    }
+  }
+  cv::rectangle(image, plot, kBlack);
+  const double step = TickStep(camera.width);
+  for (double u = 0; u <= camera.width; u += step) {
+    const int x = plot.x + static_cast<int>(u * scale);
+    cv::line(image, {x, plot.br().y}, {x, plot.br().y + 4}, kBlack);
+    CentredText(image, Fixed(u, 0), {x, plot.br().y + 14}, 0.35);
+  }
+  for (double v = step; v <= camera.height; v += step) {
+    const int y = plot.y + static_cast<int>(v * scale);
+    cv::line(image, {plot.x - 4, y}, {plot.x, y}, kBlack);
+    Text(image, Fixed(v, 0), {plot.x - 44, y + 4}, 0.35);
+  }
+  CentredText(image, "u (px)", {plot.x + plot.width / 2, plot.br().y + 30}, 0.42);
+  Text(image, "v (px)", {4, plot.y - 8}, 0.42);
+  const cv::Rect bar(plot.br().x + 24, plot.y, 20, plot.height);
+  for (int y = 0; y < bar.height; ++y) {
+    cv::line(image, {bar.x, bar.y + y}, {bar.br().x, bar.y + y},
+             Viridis(1.0 - static_cast<double>(y) / std::max(1, bar.height - 1)));
+  }
+  cv::rectangle(image, bar, kBlack);
+  const double top = unit_factor * peak;
+  const double tick = TickStep(top, 4);
+  for (double v = 0; v <= top + 1e-12; v += tick) {
+    const int y = bar.br().y - static_cast<int>(std::lround(v / top * (bar.height - 1)));
+    cv::line(image, {bar.br().x, y}, {bar.br().x + 4, y}, kBlack);
+    Text(image, Fixed(v, Decimals(tick)), {bar.br().x + 7, y + 4}, 0.38);
+  }
+  Text(image, unit, {bar.x, bar.y - 8}, 0.42);
+  return image;
+}
+
+// The finite values' smallest and largest, and the value nearest the image centre.
+struct GridSummary {
+  double low = 0, high = 0, centre = 0;
+};
+GridSummary Summarise(const std::vector<double>& values, int cols, int rows) {
+  GridSummary out;
+  bool first = true;
+  for (double v : values) {
+    if (!std::isfinite(v)) continue;
+    out.low = first ? v : std::min(out.low, v);
+    out.high = first ? v : std::max(out.high, v);
+    first = false;
+  }
+  const auto centre = static_cast<std::size_t>((rows / 2) * cols + cols / 2);
+  out.centre = centre < values.size() ? values[centre] : 0.0;
+  return out;
+}
+
+}  // namespace
+
+cv::Mat UncertaintyMap(const UncertaintyGrid& grid, const CameraIntrinsics& camera) {
+  const GridSummary s = Summarise(grid.sigma_mm, grid.cols, grid.rows);
+  return PixelGridMap(grid.sigma_mm, grid.cols, grid.rows, grid.step_px, camera,
+                      "Uncertainty of the mapped x, y on the window plane (1 sigma)",
+                      "worst direction, from the intrinsics' and the pose's covariance; image centre " +
+                          Fixed(1000 * s.centre, 1) + " um, range " + Fixed(1000 * s.low, 1) + " - " +
+                          Fixed(1000 * s.high, 1) + " um",
+                      "um", 1000);
 }
 
 }  // namespace camrig::calib

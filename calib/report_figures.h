@@ -9,6 +9,8 @@
 //  - CoverageHeatmap: inlier corners per image cell, colour-coded with the count written in each cell and
 //    a colour bar.
 //  - PosePicture: the window photo with the world frame drawn.
+//  - UncertaintyMap: the 1-σ error of the mapped position (mm on the window plane) over the image.
+//  - StrainMap: one strain component over merge's grid in world mm, with a colour bar, axes and a scale bar.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -16,6 +18,8 @@
 
 #include "board/charuco_board.h"
 #include "calib/intrinsics.h"
+#include "calib/strain.h"
+#include "calib/uncertainty.h"
 
 namespace camrig::calib {
 
@@ -37,5 +41,12 @@ cv::Mat PosePicture(const cv::Mat& photo, const CameraIntrinsics& camera, const 
 // Whether world +y points down in the image: the board was photographed upside down (or rotated > 90°).
 bool BoardLooksUpsideDown(const CameraIntrinsics& camera, const Rigid3d& cam_from_world,
                           const CharucoBoard& board);
+
+// `merge --strain-picture`: `component` per grid cell (y up, as the world frame), edge cells hatched,
+// undetermined cells crossed; a diverging colour scale symmetric about 0 (gmax: 0 to its maximum).
+cv::Mat StrainMap(const StrainField& field, StrainComponent component);
+
+// `pose --uncertainty-map`: `grid` (calib/uncertainty.h) over the image frame, colour scale in µm.
+cv::Mat UncertaintyMap(const UncertaintyGrid& grid, const CameraIntrinsics& camera);
 
 }  // namespace camrig::calib

@@ -1,6 +1,7 @@
 // Intrinsic calibration against rendered truth: 48 views with distortion and 0.4 % noise give f within 0.1 %
 // and cx, cy within 0.25 px; the predicted standard deviations match the scatter over repeated noisy renders;
-// too few views and unreadable images are handled.
+// too few views and unreadable images are handled; the predicted millimetre uncertainty of pixels mapped onto
+// the window plane (intrinsics and pose) matches the scatter of the mapped points over repeated renders.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -13,6 +14,8 @@
 
 #include "board/charuco_board.h"
 #include "calib/intrinsics.h"
+#include "calib/pose.h"
+#include "calib/uncertainty.h"
 #include "render/charuco_texture.h"
 #include "render/exact_renderer.h"
 
@@ -194,6 +197,66 @@ TEST(IntrinsicsUncertainty, PredictedStddevMatchesScatterOverRepeatedNoisyRender
                 std::sqrt(var), kRepetitions, ratio);
     EXPECT_GT(ratio, 0.7) << name;
     EXPECT_LT(ratio, 1.4) << name;
+  }
+}
+
+// The whole chain's uncertainty: every repetition re-renders the noise of 12 calibration views and of the
+// pose photo (the board pressed against the window), calibrates, estimates the pose with the joint
+// covariance, and maps fixed pixels to the window plane. The scatter of those mapped points around their
+// mean is what the predicted sigma (calib/uncertainty.h) has to match.
+TEST(MappingUncertainty, PredictedMillimetreSigmaMatchesScatterOverRepeatedRenders) {
+  constexpr int kRepetitions = 30;
+  std::vector<cv::Mat> irradiance;
+  for (const Rigid3d& pose : VariedPoses(12, 31)) irradiance.push_back(Irradiance(pose));
+  const Rigid3d window_pose = LookAtPlane({95, 60, 270}, {82, 67, 0});
+  const cv::Mat pose_irradiance = Irradiance(window_pose);
+  const CameraIntrinsics truth = TruthCamera();
+  // The image centre, the board's far corner region, an image corner beyond the board.
+  const std::vector<Eigen::Vector2d> pixels = {{320, 240}, {480, 120}, {40, 440}};
+  std::vector<std::vector<Eigen::Vector2d>> mapped(pixels.size());
+  std::vector<Eigen::Vector2d> predicted_sq(pixels.size(), Eigen::Vector2d::Zero());
+  for (int rep = 0; rep < kRepetitions; ++rep) {
+    std::vector<ViewObservation> views;
+    for (std::size_t i = 0; i < irradiance.size(); ++i) {
+      views.push_back(
+          Observe(Finish(irradiance[i], 0.08, 5000 + 100 * static_cast<std::uint64_t>(rep) + i), "v"));
+    }
+    auto result = CalibrateIntrinsics(views, IntrinsicsBoard(), QuietOptions());
+    ASSERT_TRUE(result.ok()) << result.error().message();
+    ASSERT_TRUE(result->calibration.covariance.has_value());
+    const CameraIntrinsics& camera = result->calibration.intrinsics;
+    const cv::Mat photo = Finish(pose_irradiance, 0.08, 9000 + static_cast<std::uint64_t>(rep));
+    PoseOptions options;
+    options.intrinsics_covariance = result->calibration.covariance;
+    auto pose = EstimateWindowPoseFromImage(photo, IntrinsicsBoard(), camera, options);
+    ASSERT_TRUE(pose.ok()) << pose.error().message();
+    ASSERT_TRUE(pose->mapping_covariance.has_value());
+    for (std::size_t k = 0; k < pixels.size(); ++k) {
+      const auto point = PixelToWorldPlane(camera, pose->cam_from_world, pixels[k]);
+      const auto covariance = MappedPointCovariance(camera, pose->cam_from_world, std::nullopt,
+                                                    *pose->mapping_covariance, pixels[k]);
+      ASSERT_TRUE(point && covariance);
+      mapped[k].push_back(*point);
+      predicted_sq[k] += covariance->diagonal() / kRepetitions;
+    }
+  }
+  for (std::size_t k = 0; k < pixels.size(); ++k) {
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero(), var = Eigen::Vector2d::Zero();
+    for (const auto& p : mapped[k]) mean += p / kRepetitions;
+    for (const auto& p : mapped[k]) var += (p - mean).cwiseAbs2() / (kRepetitions - 1);
+    const auto exact = PixelToWorldPlane(truth, window_pose, pixels[k]);
+    ASSERT_TRUE(exact.has_value());
+    const Eigen::Vector2d scatter = var.cwiseSqrt(), predicted = predicted_sq[k].cwiseSqrt();
+    std::printf(
+        "pixel (%.0f, %.0f): predicted sigma (%.4f, %.4f) mm, scatter (%.4f, %.4f) mm over %d renders, "
+        "ratio (%.2f, %.2f); mean error against the truth (%.4f, %.4f) mm\n",
+        pixels[k].x(), pixels[k].y(), predicted.x(), predicted.y(), scatter.x(), scatter.y(), kRepetitions,
+        predicted.x() / scatter.x(), predicted.y() / scatter.y(), mean.x() - exact->x(),
+        mean.y() - exact->y());
+    for (int axis = 0; axis < 2; ++axis) {
+      EXPECT_GT(predicted[axis] / scatter[axis], 0.7) << "pixel " << k << " axis " << axis;
+      EXPECT_LT(predicted[axis] / scatter[axis], 1.4) << "pixel " << k << " axis " << axis;
+    }
   }
 }
 

@@ -23,6 +23,7 @@
 #include "calib/pose.h"
 #include "calib/report.h"
 #include "calib/report_figures.h"
+#include "calib/uncertainty.h"
 #include "render/charuco_texture.h"
 #include "render/exact_renderer.h"
 
@@ -383,6 +384,35 @@ TEST_F(TempDir, DuplicateImageIsRefusedAndMajoritySizeWins) {
               result->calibration.stddev.at("fx"), SmallCamera().fx);
   EXPECT_LT(std::abs(result->calibration.intrinsics.fx - SmallCamera().fx),
             4 * result->calibration.stddev.at("fx"));
+}
+
+// The uncertainty map (calib/uncertainty.h): the ten rendered views' covariance, a pose photo, the map drawn.
+// Far from the board and the calibration's corners the mapped position is less certain than at the centre.
+TEST_F(TempDir, UncertaintyMapGrowsTowardsTheImageCorners) {
+  const CharucoBoard board = MakeBoard(9, 7);
+  auto result = CalibrateIntrinsics(GoodViews(), board, Quiet());
+  ASSERT_TRUE(result.ok()) << result.error().message();
+  ASSERT_TRUE(result->calibration.covariance.has_value());
+  PoseOptions options;
+  options.intrinsics_covariance = result->calibration.covariance;
+  const cv::Mat photo = Render(board, LookAtPlane({70, 50, 230}, {67, 52, 0}), 41);
+  auto pose = EstimateWindowPoseFromImage(photo, board, result->calibration.intrinsics, options);
+  ASSERT_TRUE(pose.ok()) << pose.error().message();
+  ASSERT_TRUE(pose->mapping_covariance.has_value());
+  const CameraIntrinsics& camera = result->calibration.intrinsics;
+  const UncertaintyGrid grid =
+      ComputeUncertaintyGrid(camera, pose->cam_from_world, std::nullopt, *pose->mapping_covariance, 24);
+  ASSERT_EQ(grid.sigma_mm.size(), static_cast<std::size_t>(grid.cols * grid.rows));
+  const double centre = grid.sigma_mm[static_cast<std::size_t>((grid.rows / 2) * grid.cols + grid.cols / 2)];
+  const double corner = grid.sigma_mm.front();
+  std::printf("mapped-position sigma: image centre %.4f mm, top-left corner %.4f mm\n", centre, corner);
+  EXPECT_GT(centre, 0);
+  EXPECT_LT(centre, 0.05);
+  EXPECT_GT(corner, centre);
+  const cv::Mat map = UncertaintyMap(grid, camera);
+  EXPECT_GT(map.cols, camera.width);  // the image frame at full size, plus axes and the colour bar
+  EXPECT_GT(map.rows, camera.height);
+  ASSERT_TRUE(cv::imwrite(Path("uncertainty.png"), map));
 }
 
 TEST(ViewDiagnosis, FrontalViewsGetTheMissingTiltWarning) {
