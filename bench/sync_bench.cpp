@@ -1,6 +1,6 @@
 // bench_sync: how close together the exposures of one trigger are across a rig on the fake GPIO bus,
-// phase-locked against free-running, 4 and 12 camrig-node processes with synthetic sensors whose
-// crystals differ (crystal_ppm_spread 50, seeded per node), in one run.
+// phase-locked, free-running and externally triggered (synthetic XTR), 4 and 12 camrig-node
+// processes with synthetic sensors whose crystals differ (crystal_ppm_spread 50, seeded per node).
 //
 // Per case: a lock-in train at the trigger rate until every node reports "locked" (time to lock), a
 // session of --triggers triggers on the same grid, a pause of --pause-s, the train restarted at a new
@@ -124,7 +124,7 @@ int Main(int argc, char** argv) {
   BenchOptions o;
   o.out = (fs::temp_directory_path() / ("camrig-bench-sync-" + std::to_string(getpid()))).string();
   std::vector<int> node_counts = {4, 12};
-  std::vector<std::string> modes = {"phase-lock", "free"};
+  std::vector<std::string> modes = {"phase-lock", "free", "external"};
   app.add_option("--out", o.out, "Scratch directory (removed afterwards)");
   app.add_option("--node-binary", o.node_binary, "camrig-node (default: beside this build tree)");
   app.add_option("--nodes", node_counts, "Node counts (4 = 2x2, 12 = 3x4, others 1xN)")->delimiter(',');
@@ -154,9 +154,9 @@ int Main(int argc, char** argv) {
         ++failures;
         continue;
       }
-      std::printf("| %-10s | %5d | %7zu | %11.1f | %13.1f | %12.1f | %9.1f | %9.1f | %s |\n", mode.c_str(), n,
-                  r->spread_us.samples, r->lock_s, r->reacquire_s, r->spread_us.median_us,
-                  r->spread_us.p99_us, r->spread_us.max_us, r->verdict.c_str());
+      std::printf("| %-10s | %5d | %7zu | %11.1f | %13.1f | %12.1f | %9.1f | %9.1f | %10d | %s |\n",
+                  mode.c_str(), n, r->spread_us.samples, r->lock_s, r->reacquire_s, r->spread_us.median_us,
+                  r->spread_us.p99_us, r->spread_us.max_us, r->over_limit, r->verdict.c_str());
       std::fflush(stdout);
     }
   }

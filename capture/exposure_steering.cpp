@@ -17,6 +17,23 @@ PhaseLockOptions PhaseLockOptionsFor(const CameraSettings& settings) {
   return o;
 }
 
+void WireSyntheticXtr(const LineConfig& trigger, CameraSettings* camera) {
+  if (camera->sync != "external" || camera->backend != "synthetic" || trigger.backend != "fake") return;
+  if (!camera->backend_options.IsMap()) camera->backend_options = YAML::Node(YAML::NodeType::Map);
+  YAML::Node external = camera->backend_options["external"];
+  if (!external.IsMap()) external = YAML::Node(YAML::NodeType::Map);
+  if (!external["bus_path"]) external["bus_path"] = trigger.bus_path;
+  if (!external["line"]) external["line"] = trigger.line;
+  camera->backend_options["external"] = external;
+}
+
+Status EnableExternalTriggerFor(const CameraSettings& settings, Camera& camera) {
+  if (settings.sync != "external") return OkStatus();
+  if (Status s = camera.EnableExternalTrigger(true); !s.ok())
+    return std::move(s).error().WithContext("camera.sync: external");
+  return OkStatus();
+}
+
 ExposureSteering::ExposureSteering(const CameraSettings& settings) : mode_(settings.sync) {
   if (mode_ == "phase-lock") {
     const PhaseLockOptions options = PhaseLockOptionsFor(settings);

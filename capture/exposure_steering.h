@@ -12,12 +12,21 @@
 #include "camera/camera.h"
 #include "capture/phase_lock.h"
 #include "common/clock.h"
+#include "common/status.h"
+#include "gpio/gpio.h"
 
 namespace camrig {
 
 // The controller's options for these camera settings: nominal frame duration from frame_rate, the
 // aligned point (exposure centre or start), requests clamped to 0.8 .. 1.25 of the nominal duration.
 PhaseLockOptions PhaseLockOptionsFor(const CameraSettings& settings);
+
+// camera.sync: external on the synthetic backend: its XTR pad is the node's trigger line unless
+// camera.synthetic.external names another (fills bus_path and line in the backend's section).
+void WireSyntheticXtr(const LineConfig& trigger, CameraSettings* camera);
+// camera.sync: external: enables the sensor's trigger input (before Start(); the camera restores it on
+// Stop()). Errors name the mode and why the camera has none. Other modes: nothing.
+Status EnableExternalTriggerFor(const CameraSettings& settings, Camera& camera);
 
 class ExposureSteering {
  public:

@@ -172,6 +172,7 @@ Status NodeDaemon::Init() {
   for (const std::string& s : budget_.statements) spdlog::info("budget: {}", s);
   for (const std::string& w : budget_.warnings) spdlog::warn("budget: {}", w);
 
+  WireSyntheticXtr(config_.trigger.line, &config_.camera);
   auto camera = OpenCamera(config_.camera);
   if (!camera.ok()) return std::move(camera).error().WithContext("camera");
   camera_ = std::move(*camera);
@@ -195,6 +196,7 @@ Status NodeDaemon::Init() {
   if (!session.ok()) return std::move(session).error().WithContext("session.default_name");
   StartSession(*session);
 
+  CAMRIG_RETURN_IF_ERROR(EnableExternalTriggerFor(config_.camera, *camera_));
   if (Status s = camera_->Start(); !s.ok()) return std::move(s).error().WithContext("camera start");
   spdlog::info("camrig-node {} camera {} on {}: camera {}, trigger {}, mode {}, storage {}, spool {}",
                CamrigVersion(), config_.camera_id, config_.host, camera_->Describe(),
@@ -208,6 +210,11 @@ Status NodeDaemon::Run() {
   if (state_ != State::kReady)
     return Error(Errc::kWrongState, "Run() in state " + std::string(StateName(state_)));
   state_ = State::kRunning;
+  if (config_.camera.sync == "external") {
+    // The sensor exposes only on pulses: no frame streams before the first trigger.
+    ready_sent_ = true;
+    notifier_.Ready(StatusLine());
+  }
 
   enum { kSignal, kTimer, kControl, kCompletion, kEdge, kCamera, kCount };
   pollfd fds[kCount] = {};

@@ -33,10 +33,12 @@ void AddDemoCommand(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   command->add_flag("--verbose", options->verbose, "Nodes log at debug level");
   command
-      ->add_option("--sync", options->sync,
-                   "camera.sync of the nodes: phase-lock (frame durations steered onto the trigger train) or "
-                   "free (free-running sensors: exposures up to a frame period apart)")
-      ->check(CLI::IsMember({"free", "phase-lock"}))
+      ->add_option(
+          "--sync", options->sync,
+          "camera.sync of the nodes: phase-lock (frame durations steered onto the trigger train) or "
+          "free (free-running sensors: exposures up to a frame period apart) or external (the synthetic "
+          "sensors expose on the pulse, as an IMX296 on its XTR pad)")
+      ->check(CLI::IsMember({"free", "phase-lock", "external"}))
       ->capture_default_str();
   command->add_option("--lock-timeout-s", options->lock_timeout_s, "phase-lock: longest lock-in train")
       ->check(CLI::PositiveNumber)

@@ -142,6 +142,38 @@ TEST_F(DemoTest, FourCamerasTenTriggersVerified) {
   fs::remove(log);
 }
 
+// camera.sync external: the synthetic sensors expose on the pulses (their XTR pad wired by each node to
+// its trigger line), so every pulse has exactly one frame, exposed at the edge plus the sensor latency.
+TEST_F(DemoTest, ExternalTriggerExposesOnEveryPulse) {
+  const fs::path out = TempDir("external");
+  const fs::path log =
+      fs::temp_directory_path() / ("camrig-demo-test-" + std::to_string(getpid()) + "-x.log");
+  const pid_t pid = StartDemo({"--out", out.string(), "--node-binary", kNode, "--sync", "external",
+                               "--triggers", "5", "--width", "410", "--height", "308"},
+                              log);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  const std::string output = Slurp(log);
+  ASSERT_TRUE(WIFEXITED(status)) << output;
+  EXPECT_EQ(WEXITSTATUS(status), 0) << output;
+  EXPECT_THAT(output, ::testing::HasSubstr("OK: complete and in sync"));
+  const fs::path session = out / "storage" / "demo";
+  for (int c = 0; c < 4; ++c) {
+    const std::string camera = "cam" + std::to_string(c);
+    for (int f = 0; f < 5; ++f) {
+      char stem[32];
+      std::snprintf(stem, sizeof stem, "%s_%06d.json", camera.c_str(), f);
+      Expected<SidecarRecord> record = ParseSidecar(Slurp(session / camera / stem), stem);
+      ASSERT_TRUE(record.ok()) << record.error().message();
+      // Synthetic XTR latency 5 us (camera/synthetic_camera.h): the exposure starts just after the edge.
+      EXPECT_NEAR(record->edge_to_frame_ns, 5000, 1000) << camera << " " << stem;
+    }
+  }
+  EXPECT_FALSE(fs::exists(session / "cam0" / "cam0_000005.json"));
+  fs::remove_all(out);
+  fs::remove(log);
+}
+
 TEST_F(DemoTest, InterruptLeavesNoNodeRunning) {
   const fs::path out = TempDir("interrupt");
   const fs::path log =
