@@ -5,7 +5,7 @@ pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 # camrig_calib: ChArUco detection, intrinsics, pose, pixel->mm mapping, merge; and the camrig-calib binary.
 camrig_add_library(camrig_calib
   SOURCES
-    charuco_detection.cpp board_check.cpp file_hash.cpp provenance.cpp solver_log.cpp camera_yaml.cpp covariance.cpp intrinsics.cpp report.cpp report_figures.cpp board_print.cpp strain.cpp uncertainty.cpp
+    charuco_detection.cpp board_check.cpp file_hash.cpp provenance.cpp solver_log.cpp camera_yaml.cpp covariance.cpp intrinsics.cpp report.cpp report_figures.cpp board_print.cpp strain.cpp uncertainty.cpp cross_validate.cpp
     pose.cpp pose_yaml.cpp refraction.cpp similarity.cpp transform.cpp field_io.cpp merge.cpp
     cli_intrinsics.cpp cli_mapping.cpp
   PUBLIC_DEPS camrig_common camrig_geometry camrig_board ${OpenCV_LIBS} Ceres::ceres CLI11::CLI11

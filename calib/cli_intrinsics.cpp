@@ -1,5 +1,6 @@
 // `camrig-calib board` and `camrig-calib intrinsics`.
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
@@ -10,9 +11,12 @@
 #include "calib/board_print.h"
 #include "calib/camera_yaml.h"
 #include "calib/cli.h"
+#include "calib/cross_validate.h"
 #include "calib/intrinsics.h"
 #include "calib/report.h"
+#include "calib/report_figures.h"
 #include "calib/solver_log.h"
+#include "common/atomic_file.h"
 
 namespace camrig::calib {
 namespace {
@@ -48,6 +52,7 @@ struct IntrinsicsArgs {
   int min_corners = 8;
   bool verbose = false;
   bool drop_bad_views = false;
+  bool cross_validate = false;
 };
 
 int RunBoard(const BoardArgs& args) {
@@ -64,6 +69,28 @@ int RunBoard(const BoardArgs& args) {
 
 void Warn(const std::string& text) {
   std::fprintf(stderr, "camrig-calib: warning: %s\n", text.c_str());
+}
+
+// --cross-validate: the two halves' disagreement, printed and (with --report) drawn.
+Status RunCrossValidation(const IntrinsicsArgs& args, const std::vector<ViewObservation>& views,
+                          const CharucoBoard& board, const IntrinsicsOptions& options) {
+  CAMRIG_ASSIGN_OR_RETURN(const CrossValidation halves, CrossValidate(views, board, options));
+  std::printf(
+      "cross-validation: halves of %d and %d views disagree by median %.4f px, max %.4f px across the image "
+      "(%.4f / %.4f mm at the views' median distance %.0f mm)\n",
+      halves.views_a, halves.views_b, halves.median_px, halves.max_px, halves.median_px * halves.mm_per_px,
+      halves.max_px * halves.mm_per_px, halves.distance_mm);
+  if (args.report_dir.empty()) return OkStatus();
+  std::vector<std::uint8_t> png;
+  try {
+    cv::imencode(".png", CrossValidationMap(halves), png);
+  } catch (const cv::Exception& e) {
+    return Error(Errc::kInternal, std::string("cross_validation.png: ") + e.what());
+  }
+  const std::string path = (std::filesystem::path(args.report_dir) / "cross_validation.png").string();
+  CAMRIG_RETURN_IF_ERROR(WriteFileAtomic(path, png.data(), png.size()));
+  std::printf("wrote %s\n", path.c_str());
+  return OkStatus();
 }
 
 // The board-layout and dictionary checks, before any solve: an error naming what to fix in board.yaml.
@@ -141,6 +168,10 @@ int RunIntrinsics(const IntrinsicsArgs& args) {
   std::printf("fx %.3f +- %.3f  fy %.3f +- %.3f  cx %.3f +- %.3f  cy %.3f +- %.3f\n", c.fx, sd.at("fx"), c.fy,
               sd.at("fy"), c.cx, sd.at("cx"), c.cy, sd.at("cy"));
   std::printf("wrote %s\n", args.out_path.c_str());
+  if (args.cross_validate) {
+    if (auto status = RunCrossValidation(args, views, *board, options); !status.ok())
+      return Fail(status.error());
+  }
   return 0;
 }
 
@@ -177,6 +208,8 @@ void AddIntrinsicsCommand(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   cmd->add_flag("--drop-bad-views", args->drop_bad_views,
                 "remove the views the per-view residual test flags, and re-solve");
+  cmd->add_flag("--cross-validate", args->cross_validate,
+                "also calibrate two halves of the views and report how far they disagree (px, mm)");
   cmd->add_flag("--verbose", args->verbose, "show the solver's own log");
   cmd->add_option("images", args->inputs, "images or directories of images")->required();
   cmd->callback([args, &exit_code] { exit_code = RunIntrinsics(*args); });

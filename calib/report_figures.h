@@ -10,6 +10,7 @@
 //    a colour bar.
 //  - PosePicture: the window photo with the world frame drawn.
 //  - UncertaintyMap: the 1-σ error of the mapped position (mm on the window plane) over the image.
+//  - CrossValidationMap: how far two halves' models disagree over the image (px).
 //  - StrainMap: one strain component over merge's grid in world mm, with a colour bar, axes and a scale bar.
 #pragma once
 
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "board/charuco_board.h"
+#include "calib/cross_validate.h"
 #include "calib/intrinsics.h"
 #include "calib/strain.h"
 #include "calib/uncertainty.h"
@@ -48,5 +50,8 @@ cv::Mat StrainMap(const StrainField& field, StrainComponent component);
 
 // `pose --uncertainty-map`: `grid` (calib/uncertainty.h) over the image frame, colour scale in µm.
 cv::Mat UncertaintyMap(const UncertaintyGrid& grid, const CameraIntrinsics& camera);
+
+// `intrinsics --cross-validate --report`: the disagreement between the two halves' models over the image.
+cv::Mat CrossValidationMap(const CrossValidation& cross_validation);
 
 }  // namespace camrig::calib

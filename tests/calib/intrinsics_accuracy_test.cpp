@@ -13,6 +13,7 @@
 #include <random>
 
 #include "board/charuco_board.h"
+#include "calib/cross_validate.h"
 #include "calib/intrinsics.h"
 #include "calib/pose.h"
 #include "calib/uncertainty.h"
@@ -258,6 +259,30 @@ TEST(MappingUncertainty, PredictedMillimetreSigmaMatchesScatterOverRepeatedRende
       EXPECT_LT(predicted[axis] / scatter[axis], 1.4) << "pixel " << k << " axis " << axis;
     }
   }
+}
+
+// Cross-validation: the two halves' models disagree less with more views (here 12 and 48 of the same
+// rendered set), and by about as much as their predicted projection uncertainty allows (sub-0.1 px with 48).
+TEST(CrossValidation, DisagreementShrinksWithMoreViews) {
+  std::vector<ViewObservation> views;
+  for (std::size_t i = 0; i < AccuracyImages().size(); ++i) {
+    views.push_back(Observe(AccuracyImages()[i], "view" + std::to_string(i)));
+  }
+  const std::vector<ViewObservation> few(views.begin(), views.begin() + 12);
+  auto small = CrossValidate(few, IntrinsicsBoard(), QuietOptions());
+  auto large = CrossValidate(views, IntrinsicsBoard(), QuietOptions());
+  ASSERT_TRUE(small.ok()) << small.error().message();
+  ASSERT_TRUE(large.ok()) << large.error().message();
+  std::printf(
+      "cross-validation, 12 views: median %.4f px, max %.4f px; 48 views: median %.4f px, max %.4f px "
+      "(%.4f mm per px at %.0f mm)\n",
+      small->median_px, small->max_px, large->median_px, large->max_px, large->mm_per_px, large->distance_mm);
+  EXPECT_EQ(small->views_a + small->views_b, 12);
+  EXPECT_EQ(large->views_a + large->views_b, 48);
+  EXPECT_LT(large->median_px, small->median_px);
+  EXPECT_LT(large->max_px, small->max_px);
+  EXPECT_LT(large->median_px, 0.1);
+  EXPECT_FALSE(CrossValidate({views[0], views[1], views[2]}, IntrinsicsBoard(), QuietOptions()).ok());
 }
 
 TEST(IntrinsicsInput, OneViewIsAnErrorThreeViewsAWarning) {
