@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -16,6 +17,7 @@
 #include "calib/cross_validate.h"
 #include "calib/intrinsics.h"
 #include "calib/pose.h"
+#include "calib/report_figures.h"
 #include "calib/uncertainty.h"
 #include "render/charuco_texture.h"
 #include "render/exact_renderer.h"
@@ -283,6 +285,10 @@ TEST(CrossValidation, DisagreementShrinksWithMoreViews) {
   EXPECT_LT(large->max_px, small->max_px);
   EXPECT_LT(large->median_px, 0.1);
   EXPECT_FALSE(CrossValidate({views[0], views[1], views[2]}, IntrinsicsBoard(), QuietOptions()).ok());
+  const cv::Mat map = CrossValidationMap(*large);
+  EXPECT_GT(map.cols, TruthCamera().width);
+  EXPECT_GT(map.rows, TruthCamera().height);
+  if (const char* keep = std::getenv("CAMRIG_CROSS_VALIDATION_PICTURE")) cv::imwrite(keep, map);
 }
 
 TEST(IntrinsicsInput, OneViewIsAnErrorThreeViewsAWarning) {
