@@ -68,7 +68,8 @@ ControlRejection CheckUnknownParams(const HttpRequestView& request,
   return {};
 }
 
-// Token and content type for changing requests; a null optional when they pass.
+}  // namespace
+
 bool CheckChangingRequest(const HttpRequestView& request, const ControlPolicy& policy,
                           ControlRejection* out) {
   if (policy.token.empty()) {
@@ -103,6 +104,8 @@ bool CheckChangingRequest(const HttpRequestView& request, const ControlPolicy& p
   }
   return true;
 }
+
+namespace {
 
 // The body as a JSON object whose keys are all in `known`; rejects anything else.
 bool ParseBodyObject(std::string_view body, std::initializer_list<std::string_view> known, bool allow_empty,

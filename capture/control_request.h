@@ -59,6 +59,11 @@ using ParsedControlRequest = std::variant<ControlCommand, ControlRejection>;
 
 ParsedControlRequest ParseControlRequest(const HttpRequestView& request, const ControlPolicy& policy);
 
+// The rules every changing request meets, here and on the master (trigger/master_request.h): the
+// rig's token as `Authorization: Bearer` (401 absent, 403 wrong or none configured), a JSON content
+// type (415) and a bounded body (413). False with *out set when the request is refused.
+bool CheckChangingRequest(const HttpRequestView& request, const ControlPolicy& policy, ControlRejection* out);
+
 // True for requests that change state (they need the token and a JSON body).
 bool IsChangingCommand(const ControlCommand& command);
 

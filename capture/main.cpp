@@ -10,6 +10,7 @@
 #include "capture/rig_budget.h"
 #include "common/cli.h"
 #include "common/log.h"
+#include "common/version.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"camrig-node: saves the camera frame taken at each trigger edge, with its metadata"};
@@ -29,7 +30,7 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : 2;
   }
   if (version) {
-    std::cout << "camrig-node " << camrig::CamrigVersion() << "\n";
+    std::cout << "camrig-node " << camrig::VersionString() << "\n";
     return 0;
   }
   if (config_path.empty()) {

@@ -41,6 +41,9 @@ endif()
 if(TARGET camrig)
   install(TARGETS camrig RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT master)
 endif()
+if(TARGET camrig-master)
+  install(TARGETS camrig-master RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT master)
+endif()
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/camrig-master.service DESTINATION ${CAMRIG_UNIT_DIR} COMPONENT master)
 install(FILES ${PROJECT_SOURCE_DIR}/config/chrony/camrig-master.conf
         DESTINATION ${CMAKE_INSTALL_DATADIR}/camrig/examples COMPONENT master)
@@ -91,15 +94,17 @@ set(CPACK_DEBIAN_NODE_PACKAGE_NAME camrig-node)
 set(CPACK_DEBIAN_MASTER_PACKAGE_NAME camrig-master)
 set(CPACK_DEBIAN_CALIB_PACKAGE_NAME camrig-calib)
 set(CPACK_DEBIAN_NODE_PACKAGE_DEPENDS "adduser, systemd")
+set(CPACK_DEBIAN_MASTER_PACKAGE_DEPENDS "adduser, systemd")
 set(CPACK_DEBIAN_NODE_PACKAGE_RECOMMENDS "chrony, nfs-common")
 set(CPACK_DEBIAN_MASTER_PACKAGE_RECOMMENDS "chrony")
 set(CPACK_DEBIAN_NODE_DESCRIPTION "camrig capture node daemon
 camrig-node waits for trigger edges on a GPIO line and saves the camera frame taken at each edge,
 with JSON metadata, to network storage, spooling locally while the share is away. Runs as the
 camrig-node systemd service, which starts once /etc/camrig/node.yaml exists.")
-set(CPACK_DEBIAN_MASTER_DESCRIPTION "camrig master CLI
-camrig drives the rig's trigger line, arms sessions on the nodes, shows their status and verifies
-recorded sessions. camrig-master.service checks the nodes at boot once /etc/camrig/rig.yaml exists.")
+set(CPACK_DEBIAN_MASTER_DESCRIPTION "camrig master service and CLI
+camrig-master holds the rig's trigger line and fires it on request once every node is armed, logging
+each fire in the session; camrig arms sessions on the nodes, fires, shows their status and verifies
+recorded sessions. camrig-master.service starts once /etc/camrig/rig.yaml exists.")
 set(CPACK_DEBIAN_CALIB_DESCRIPTION "camrig calibration tools
 camrig-calib: ChArUco boards, camera intrinsics, window pose, pixel to millimetre mapping.")
 include(CPack)

@@ -48,5 +48,13 @@ verify:
   # |frame - edge| for every frame
   max_edge_to_frame_ms: 150
 
+# camrig-master, the service on the master Pi (docs/control-api.md "Master service"): it holds the
+# output line above and fires it on request; `camrig fire` and the rig page (http://MASTER:8471/)
+# reach it at control. Without this section `camrig fire` refuses and `camrig trigger` on the master
+# drives the line itself.
+master:
+  control: "http://10.0.0.1:8471"
+  listen: "0.0.0.0:8471"
+
 http:
   timeout_ms: 1500  # per request to a node; nodes are queried in parallel

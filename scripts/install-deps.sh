@@ -13,6 +13,8 @@ packages=(
   zlib1g-dev libtiff-dev pngcheck python3-pil python3-numpy
   systemd iproute2 util-linux procps shellcheck file dpkg-dev poppler-utils
   python3-prometheus-client
+  # headless browser for the rig page test (tests/trigger/sim_test.cpp)
+  chromium
 )
 if [ "${CAMRIG_DEPS_EXTRA:-}" != "" ]; then
   # shellcheck disable=SC2206

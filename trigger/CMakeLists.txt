@@ -1,11 +1,21 @@
-# camrig_trigger: rig config, pulse scheduling, session verification, node control client, demo;
-# the `camrig` master CLI is a thin main.cpp over it.
+# camrig_trigger: rig config, pulse scheduling, firing with its log, session verification, node control
+# client, the master service, demo; `camrig` (CLI) and `camrig-master` (service) are thin mains over it.
 if(NOT TARGET camrig_gpio OR NOT TARGET camrig_capture_core)
   return()  # the output line comes from gpio/, session-name rules and image encoders from capture/
 endif()
+
+# The rig page is built into the binary: edit trigger/rig_page.html, CMake regenerates the .cpp.
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rig_page.html)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/rig_page.html CAMRIG_RIG_PAGE_HTML)
+configure_file(rig_page.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/rig_page.cpp @ONLY)
+
 camrig_add_library(camrig_trigger
-  SOURCES rig_config.cpp pulse_train.cpp fire.cpp stop_signal.cpp verify.cpp sync_check.cpp sync_train.cpp spin_waiter.cpp node_client.cpp local_rig.cpp demo.cpp
-          cli_trigger.cpp cli_verify.cpp cli_nodes.cpp cli_demo.cpp
+  SOURCES rig_config.cpp pulse_train.cpp fire.cpp fire_log.cpp rig_fire.cpp stop_signal.cpp verify.cpp
+          sync_check.cpp sync_train.cpp spin_waiter.cpp
+          node_client.cpp local_rig.cpp demo.cpp master_request.cpp master_service.cpp contact_sheet.cpp
+          ${CMAKE_CURRENT_BINARY_DIR}/rig_page.cpp
+          cli_trigger.cpp cli_fire.cpp cli_sim.cpp cli_aim.cpp cli_verify.cpp cli_nodes.cpp cli_demo.cpp
   PUBLIC_DEPS camrig_common camrig_gpio camrig_capture_core nlohmann_json::nlohmann_json CLI11::CLI11
-  PRIVATE_DEPS opencv_core opencv_imgcodecs PkgConfig::HTTPLIB Threads::Threads)
+  PRIVATE_DEPS opencv_core opencv_imgcodecs opencv_imgproc PkgConfig::HTTPLIB Threads::Threads)
 camrig_add_executable(camrig SOURCES main.cpp DEPS camrig_trigger)
+camrig_add_executable(camrig-master SOURCES master_main.cpp DEPS camrig_trigger)

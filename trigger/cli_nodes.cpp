@@ -43,7 +43,29 @@ int RunStatus(const NodeFlags& flags) {
       std::cout << "all " << rows.size() << " nodes up, storage present\n";
     }
   }
-  return unhealthy > 0 ? 1 : 0;
+  // The master service, when the rig has one: without it nothing can be fired from here.
+  bool master_down = false;
+  if (!rig->master_control.empty() && !flags.json) {
+    Expected<NodeReply> master = GetJson(rig->master_control, "/status", rig->http_timeout_ms);
+    if (!master.ok() || master->http_status != 200) {
+      master_down = true;
+      std::cout << "master " << rig->master_control << ": DOWN: "
+                << (master.ok() ? "HTTP " + std::to_string(master->http_status) : master.error().message())
+                << "\n";
+    } else {
+      const nlohmann::json& m = master->body;
+      const bool firing = m.value("firing", false);
+      std::cout << "master " << rig->master_control << ": " << (firing ? "FIRING" : "idle")
+                << (m.value("accepts_changes", false) ? "" : " (no token_file: refuses fire/arm/stop)");
+      if (m.contains("fire") && m["fire"].is_object()) {
+        const nlohmann::json& f = m["fire"];
+        std::cout << ", fire " << f.value("id", 0) << ": " << f.value("pulses_fired", 0) << "/"
+                  << f.value("planned_pulses", 0) << " pulses";
+      }
+      std::cout << "\n";
+    }
+  }
+  return unhealthy > 0 || master_down ? 1 : 0;
 }
 
 int RunArm(const NodeFlags& flags) {
@@ -87,7 +109,8 @@ int RunStop(const NodeFlags& flags) {
     std::cout << failed << " of " << rig->nodes.size() << " nodes did not stop their session\n";
     return 1;
   }
-  std::cout << "session stopped on " << rig->nodes.size() << " nodes (later frames go to the unarmed session)\n";
+  std::cout << "session stopped on " << rig->nodes.size()
+            << " nodes (later frames go to the unarmed session)\n";
   return 0;
 }
 

@@ -43,26 +43,56 @@ void LeaveRealtime(const RealtimeSetup& setup) {
   }
 }
 
-Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, bool realtime,
-                              const std::atomic<bool>* stop, Nanos lead) {
-  return FirePlanAt(line, plan, realtime, stop, -lead);
-}
+namespace {
 
-// start > 0: the first edge's time; start <= 0: -start after the line is open.
-Expected<FireResult> FirePlanAt(const LineConfig& line, const PulsePlan& plan, bool realtime,
-                                const std::atomic<bool>* stop, Nanos start) {
-  CAMRIG_RETURN_IF_ERROR(ValidatePulsePlan(plan));
-  FireResult result;
-  if (realtime) result.realtime = EnterRealtime();
-  Expected<std::unique_ptr<OutputLine>> output = OpenOutputLine(line);
-  if (!output.ok()) {
-    LeaveRealtime(result.realtime);
-    return std::move(output).error();
+// Passes every drive to the real line and counts the rising edges as they happen. The i-th call is
+// the i-th level change of the schedule (RunSchedule drives them in order); a call past the schedule
+// is the "leave the line low" after a stop.
+class ProgressLine : public OutputLine {
+ public:
+  ProgressLine(OutputLine& line, const std::vector<LevelChange>& schedule, FireProgress& progress)
+      : line_(line), schedule_(schedule), progress_(progress) {}
+  Expected<Nanos> Drive(bool high) override {
+    Expected<Nanos> driven = line_.Drive(high);
+    if (driven.ok() && next_ < schedule_.size()) {
+      const LevelChange& planned = schedule_[next_++];
+      if (planned.high && high) {
+        const Nanos late = *driven - planned.deadline;
+        if (late > kLatePulse) progress_.late_pulses.fetch_add(1);
+        const double late_us = static_cast<double>(late) / 1e3;
+        if (late_us > progress_.worst_late_us.load()) progress_.worst_late_us.store(late_us);
+        progress_.pulses_fired.fetch_add(1);
+      }
+    }
+    return driven;
   }
+  std::string Describe() const override { return line_.Describe(); }
+
+ private:
+  OutputLine& line_;
+  const std::vector<LevelChange>& schedule_;
+  FireProgress& progress_;
+  std::size_t next_ = 0;
+};
+
+// The train on an open line. start > 0: the first edge's time; start <= 0: -start from now.
+Expected<FireResult> FireOn(OutputLine& output, const PulsePlan& plan, FireResult result,
+                            const std::atomic<bool>* stop, Nanos start, FireProgress* progress) {
   SpinWaiter waiter(stop);  // edges within microseconds of their deadlines (trigger/spin_waiter.h)
   result.start = start > 0 ? start : MonotonicNow() - start;
   const std::vector<LevelChange> schedule = BuildSchedule(plan, result.start);
-  Expected<PulseTrainResult> train = RunSchedule(**output, waiter, schedule);
+  Expected<PulseTrainResult> train = Error(Errc::kInternal, "not run");
+  if (progress != nullptr) {
+    int rising = 0;
+    for (const LevelChange& change : schedule) rising += change.high ? 1 : 0;
+    progress->planned_pulses.store(rising);
+    progress->start.store(result.start);
+    progress->end.store(schedule.empty() ? result.start : schedule.back().deadline);
+    ProgressLine counted(output, schedule, *progress);
+    train = RunSchedule(counted, waiter, schedule);
+  } else {
+    train = RunSchedule(output, waiter, schedule);
+  }
   LeaveRealtime(result.realtime);
   if (!train.ok()) return std::move(train).error();
   result.train = std::move(train).value();
@@ -73,6 +103,34 @@ Expected<FireResult> FirePlanAt(const LineConfig& line, const PulsePlan& plan, b
   }
   result.rising_error_us = SummarizeDriveErrors(rising);
   return result;
+}
+
+}  // namespace
+
+Expected<FireResult> FirePlanOn(OutputLine& output, const PulsePlan& plan, bool realtime,
+                                const std::atomic<bool>* stop, Nanos lead, FireProgress* progress) {
+  CAMRIG_RETURN_IF_ERROR(ValidatePulsePlan(plan));
+  FireResult result;
+  if (realtime) result.realtime = EnterRealtime();
+  return FireOn(output, plan, std::move(result), stop, -lead, progress);
+}
+
+Expected<FireResult> FirePlanAt(const LineConfig& line, const PulsePlan& plan, bool realtime,
+                                const std::atomic<bool>* stop, Nanos start, FireProgress* progress) {
+  CAMRIG_RETURN_IF_ERROR(ValidatePulsePlan(plan));
+  FireResult result;
+  if (realtime) result.realtime = EnterRealtime();
+  Expected<std::unique_ptr<OutputLine>> output = OpenOutputLine(line);
+  if (!output.ok()) {
+    LeaveRealtime(result.realtime);
+    return std::move(output).error();
+  }
+  return FireOn(**output, plan, std::move(result), stop, start, progress);
+}
+
+Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, bool realtime,
+                              const std::atomic<bool>* stop, Nanos lead, FireProgress* progress) {
+  return FirePlanAt(line, plan, realtime, stop, -lead, progress);
 }
 
 std::string FormatFireResult(const FireResult& result) {

@@ -26,6 +26,19 @@ RealtimeSetup EnterRealtime();
 // not what the caller does afterwards (verifying, decoding images).
 void LeaveRealtime(const RealtimeSetup& setup);
 
+// What a train has done so far, for a progress display or the master's GET /fire while it runs. Written
+// by the firing thread, read by any other; every field is atomic on its own.
+struct FireProgress {
+  std::atomic<int> planned_pulses{0};  // rising edges in the schedule (1 for a gate)
+  std::atomic<int> pulses_fired{0};    // rising edges driven
+  std::atomic<int> late_pulses{0};     // rising edges driven more than kLatePulse after their deadline
+  std::atomic<Nanos> start{0};         // CLOCK_MONOTONIC of the first edge's deadline
+  std::atomic<Nanos> end{0};           // deadline of the last edge
+  std::atomic<double> worst_late_us{0};
+};
+// A rising edge this late still triggers a frame, but its timing is worth reporting.
+inline constexpr Nanos kLatePulse = 1 * kNanosPerMilli;
+
 struct FireResult {
   PulseTrainResult train;
   TimingSummary error_us;  // driven - deadline over every level change
@@ -35,13 +48,21 @@ struct FireResult {
 };
 
 // Opens `line`, schedules the plan to begin `lead` after now, and drives it. `stop` ends the train early
-// (the line is left low). The line is released when this returns.
+// (the line is left low). The line is released when this returns. `progress`, when given, is updated
+// as each edge is driven.
 Expected<FireResult> FirePlan(const LineConfig& line, const PulsePlan& plan, bool realtime,
-                              const std::atomic<bool>* stop, Nanos lead = 50 * kNanosPerMilli);
+                              const std::atomic<bool>* stop, Nanos lead = 50 * kNanosPerMilli,
+                              FireProgress* progress = nullptr);
 // The same with the first edge at `start` (CLOCK_MONOTONIC), so that separate trains can continue one
 // time grid (trigger/sync_train.h). A start already past once the line is open is driven late.
 Expected<FireResult> FirePlanAt(const LineConfig& line, const PulsePlan& plan, bool realtime,
-                                const std::atomic<bool>* stop, Nanos start);
+                                const std::atomic<bool>* stop, Nanos start, FireProgress* progress = nullptr);
+
+// The same on a line the caller holds open (the master service keeps its line for its lifetime, so no
+// other process can drive it meanwhile).
+Expected<FireResult> FirePlanOn(OutputLine& output, const PulsePlan& plan, bool realtime,
+                                const std::atomic<bool>* stop, Nanos lead = 50 * kNanosPerMilli,
+                                FireProgress* progress = nullptr);
 
 std::string FormatFireResult(const FireResult& result);
 nlohmann::json FireResultToJson(const FireResult& result);

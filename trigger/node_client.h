@@ -21,6 +21,13 @@ Expected<NodeReply> GetNodeStatus(const std::string& base_url, int timeout_ms);
 // `token`: the rig's shared token (sent as Authorization: Bearer); "" sends none.
 Expected<NodeReply> PostNodeSession(const std::string& base_url, const std::string& session,
                                     const std::string& token, int timeout_ms);
+// Any JSON request to a node or the master: GET `path`, or POST `body` with the token.
+Expected<NodeReply> GetJson(const std::string& base_url, const std::string& path, int timeout_ms);
+Expected<NodeReply> PostJson(const std::string& base_url, const std::string& path, const nlohmann::json& body,
+                             const std::string& token, int timeout_ms);
+
+// GET `path` (with its query) and the raw body, for images: an error unless the reply is 200.
+Expected<std::string> GetNodeBytes(const std::string& base_url, const std::string& path, int timeout_ms);
 Expected<NodeReply> PostNodeStop(const std::string& base_url, const std::string& token, int timeout_ms);
 
 // One row of `camrig status`.

@@ -4,7 +4,6 @@
 #include <set>
 
 #include "capture/control_server.h"
-
 #include "capture/name_template.h"
 
 namespace camrig {
@@ -59,8 +58,8 @@ Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
   RigConfig config;
   config.file = root.file();
   if (!root.IsMap()) return root.ErrorAt("", "expected a mapping (nodes, output, storage, ...)");
-  CAMRIG_RETURN_IF_ERROR(
-      root.CheckKnownKeys({"name", "nodes", "output", "storage", "trigger", "verify", "http", "token_file"}));
+  CAMRIG_RETURN_IF_ERROR(root.CheckKnownKeys(
+      {"name", "nodes", "output", "storage", "trigger", "verify", "http", "token_file", "master"}));
   CAMRIG_RETURN_IF_ERROR(root.GetOptional("token_file", &config.token_file));
   if (!config.token_file.empty() && config.token_file[0] != '/') {
     config.token_file = (std::filesystem::path(config.file).parent_path() / config.token_file).string();
@@ -101,6 +100,20 @@ Expected<RigConfig> ParseRigConfig(const YamlNode& root) {
   if (const auto http = root.OptionalChild("http")) {
     CAMRIG_RETURN_IF_ERROR(http->CheckKnownKeys({"timeout_ms"}));
     CAMRIG_RETURN_IF_ERROR(http->GetInRange("timeout_ms", 10, 60'000, &config.http_timeout_ms, false));
+  }
+  if (const auto master = root.OptionalChild("master")) {
+    CAMRIG_RETURN_IF_ERROR(master->CheckKnownKeys({"control", "listen"}));
+    CAMRIG_RETURN_IF_ERROR(master->GetOptional("control", &config.master_control));
+    CAMRIG_RETURN_IF_ERROR(master->GetOptional("listen", &config.master_listen));
+    if (!config.master_control.empty() && config.master_control.rfind("http://", 0) != 0) {
+      return master->ErrorAt("control",
+                             "expected a URL like http://HOST:8471, got '" + config.master_control + "'");
+    }
+    while (config.master_control.size() > 7 && config.master_control.back() == '/')
+      config.master_control.pop_back();
+    if (config.master_listen.rfind(':') == std::string::npos) {
+      return master->ErrorAt("listen", "expected HOST:PORT, got '" + config.master_listen + "'");
+    }
   }
   return config;
 }

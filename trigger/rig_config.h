@@ -49,6 +49,11 @@ struct RigConfig {
   VerifyTolerances verify;
   bool verify_given = false;  // the file has a verify: section (else verify's limits come from manifests)
   int http_timeout_ms = 1500;
+  // camrig-master: the URL the CLI fires through (master.control, e.g. http://10.0.0.1:8471; empty =
+  // no master service, `camrig fire` refuses and `camrig trigger` drives the line itself) and what the
+  // service listens on (master.listen).
+  std::string master_control;
+  std::string master_listen = "0.0.0.0:8471";
   // The rig's shared token for changing requests (arm, stop, fire); absolute, or relative to the
   // rig file. Empty: requests go without a token and nodes refuse them.
   std::string token_file;

@@ -45,6 +45,7 @@ root=$tmp/root
 # --- contents ---
 need "$root/usr/bin/camrig-node"
 need "$root/usr/bin/camrig"
+need "$root/usr/bin/camrig-master"
 need "$root/usr/bin/camrig-calib"
 need "$root/usr/lib/systemd/system/camrig-node.service"
 need "$root/usr/lib/systemd/system/camrig-node.service.d/storage.conf"
@@ -80,6 +81,7 @@ if [ -x "$root/usr/bin/camrig-node" ]; then
   fi
 fi
 [ -x "$root/usr/bin/camrig" ] && { "$root/usr/bin/camrig" --help >/dev/null || fail "camrig --help"; }
+[ -x "$root/usr/bin/camrig-master" ] && { "$root/usr/bin/camrig-master" --version || fail "camrig-master --version"; }
 [ -x "$root/usr/bin/camrig-calib" ] && { "$root/usr/bin/camrig-calib" --help >/dev/null || fail "camrig-calib --help"; }
 
 # --- install and purge for real in an overlay root ---

@@ -44,7 +44,7 @@ sed 's|^Where=/mnt/camrig|Where=/mnt/elsewhere|' "$src/config/mount/mnt-camrig.m
 verify_unit "$tmp/neg/mount/mnt-camrig.mount" >/dev/null && fail "a mount unit not matching its path was not detected"
 
 # --- the real units, with the binaries built here ---
-for pair in "camrig-node.service camrig-node capture/camrig-node" "camrig-master.service camrig trigger/camrig"; do
+for pair in "camrig-node.service camrig-node capture/camrig-node" "camrig-master.service camrig-master trigger/camrig-master"; do
   read -r unit exe built <<<"$pair"
   if [ ! -x "$bin/$built" ]; then
     fail "$bin/$built is not built: build everything before running this test"

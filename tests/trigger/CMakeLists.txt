@@ -15,3 +15,20 @@ add_dependencies(trigger_demo_test camrig)
 if(TARGET camrig-node)
   add_dependencies(trigger_demo_test camrig-node)
 endif()
+
+camrig_add_test(trigger_master_test
+  SOURCES master_test.cpp
+  DEPS camrig_trigger PkgConfig::HTTPLIB)
+add_dependencies(trigger_master_test camrig camrig-master)
+
+# The simulated rig (`camrig sim`) driven through the CLI and HTTP, and its rig page in headless
+# Chromium (skipped, saying why, when chromium is not installed). Screenshot: BUILD/test-output/.
+camrig_add_test(trigger_sim_test
+  SOURCES sim_test.cpp
+  DEPS camrig_trigger opencv_core opencv_imgcodecs
+  TIMEOUT 900
+  LABELS integration)
+add_dependencies(trigger_sim_test camrig)
+if(TARGET camrig-node)
+  add_dependencies(trigger_sim_test camrig-node)
+endif()

@@ -116,7 +116,23 @@ TEST(NodeStatus, TableMarksDownAndMarkerlessNodes) {
   EXPECT_THAT(table, HasSubstr("node-cam2"));
   EXPECT_THAT(table, HasSubstr("DOWN"));
   EXPECT_THAT(table, HasSubstr("MISSING"));
-  EXPECT_THAT(table, HasSubstr("synthetic 820x616"));
+  EXPECT_THAT(table, HasSubstr("connection refused"));
+  // Fixed width: no line wider than 79 columns, however long the reasons.
+  std::size_t start = 0;
+  while (start < table.size()) {
+    const std::size_t end = table.find('\n', start);
+    EXPECT_LE(end - start, 79u) << table.substr(start, end - start);
+    start = end + 1;
+  }
+}
+
+TEST(NodeStatus, BudgetWarningsAreShownUnderTheirNode) {
+  json status = NodeStatus("cam0", true);
+  status["budget"] = {
+      {"warnings", {"a 5-frame burst at 30 fps needs 5 s of writing; at most 2.1 triggers/s fit"}}};
+  FakeNode node(status);
+  const std::string table = FormatStatusTable(QueryRigStatus(Rig({{"cam0", node.url()}})));
+  EXPECT_THAT(table, HasSubstr("budget: a 5-frame burst"));
 }
 
 TEST(NodeStatus, CameraIdMismatchIsWarned) {
@@ -152,7 +168,7 @@ TEST(NodeArm, RefusalIsReportedWithTheNodesReason) {
 TEST(NodeClient, DownReasonsSayWhatToCheck) {
   Expected<NodeReply> refused = GetNodeStatus("http://127.0.0.1:" + std::to_string(DeadPort()), 500);
   ASSERT_FALSE(refused.ok());
-  EXPECT_THAT(refused.error().message(), HasSubstr("refused"));
+  EXPECT_THAT(refused.error().message(), HasSubstr("connection refused"));
   Expected<NodeReply> dns = GetNodeStatus("http://no-such-node.invalid:8470", 500);
   ASSERT_FALSE(dns.ok());
   EXPECT_THAT(dns.error().message(), HasSubstr("DNS"));

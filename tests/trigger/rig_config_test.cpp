@@ -118,6 +118,26 @@ TEST(RigConfig, ShippedExampleLoads) {
   Expected<RigConfig> rig = LoadRigConfig(path);
   ASSERT_TRUE(rig.ok()) << rig.error().message();
   EXPECT_EQ(rig->nodes.size(), 4u);
+  EXPECT_EQ(rig->master_control, "http://10.0.0.1:8471");
+}
+
+TEST(RigConfig, MasterSection) {
+  Expected<RigConfig> none = ParseRigConfig(kValidRig, "rig.yaml");
+  ASSERT_TRUE(none.ok());
+  EXPECT_EQ(none->master_control, "");
+  EXPECT_EQ(none->master_listen, "0.0.0.0:8471");
+  const std::string with =
+      std::string(kValidRig) + "master: {control: \"http://m:8471/\", listen: \"127.0.0.1:9\"}\n";
+  Expected<RigConfig> rig = ParseRigConfig(with, "rig.yaml");
+  ASSERT_TRUE(rig.ok()) << rig.error().message();
+  EXPECT_EQ(rig->master_control, "http://m:8471");
+  EXPECT_EQ(rig->master_listen, "127.0.0.1:9");
+  for (const char* bad :
+       {"master: {control: \"m:8471\"}\n", "master: {listen: \"8471\"}\n", "master: {port: 1}\n"}) {
+    Expected<RigConfig> wrong = ParseRigConfig(std::string(kValidRig) + bad, "rig.yaml");
+    ASSERT_FALSE(wrong.ok()) << bad;
+    EXPECT_THAT(wrong.error().message(), HasSubstr("rig.yaml:")) << bad;
+  }
 }
 
 }  // namespace

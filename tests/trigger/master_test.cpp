@@ -1,0 +1,469 @@
+// camrig-master: the request rules (pure), the readiness rule, the fire log, and the service itself on a
+// fake GPIO bus with fake nodes: edges are counted on the bus (its own state file and an edge source
+// that receives them), never taken from the service's report.
+#include <fcntl.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "common/atomic_file.h"
+#include "common/version.h"
+#include "gpio/fake_bus.h"
+#include "tests/support/temp_dir_test.h"
+#include "tests/trigger/fake_node.h"
+#include "trigger/fire_log.h"
+#include "trigger/master_service.h"
+#include "trigger/node_client.h"
+
+namespace camrig {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using ::testing::HasSubstr;
+using testing_support::FakeNode;
+using testing_support::FakeNodeStatus;
+
+const std::string kToken = "0123456789abcdef0123";
+
+HttpRequestView Request(std::string_view method, std::string_view path, std::string_view body = "",
+                        std::string token = kToken, std::string type = "application/json") {
+  HttpRequestView view;
+  view.method = method;
+  view.path = path;
+  view.body = body;
+  if (!token.empty()) view.headers.emplace_back("Authorization", "Bearer " + token);
+  if (!type.empty()) view.headers.emplace_back("Content-Type", type);
+  return view;
+}
+
+RigConfig TwoCameraRig() {
+  RigConfig rig;
+  rig.nodes = {{"n0", "cam0", "http://127.0.0.1:1"}, {"n1", "cam1", "http://127.0.0.1:2"}};
+  rig.trigger.count = 3;
+  rig.trigger.rate_hz = 2.0;
+  rig.trigger.width_ms = 10.0;
+  return rig;
+}
+
+int HttpStatusOf(const ParsedMasterRequest& parsed) {
+  const auto* rejection = std::get_if<ControlRejection>(&parsed);
+  return rejection == nullptr ? 200 : rejection->http_status;
+}
+
+TEST(MasterRequest, ChangingRequestsNeedTheTokenAndJson) {
+  const RigConfig rig = TwoCameraRig();
+  const ControlPolicy policy{kToken};
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("POST", "/fire", "{}", ""), policy, rig)), 401);
+  EXPECT_EQ(HttpStatusOf(
+                ParseMasterRequest(Request("POST", "/fire", "{}", "wrong-token-wrong-token"), policy, rig)),
+            403);
+  EXPECT_EQ(
+      HttpStatusOf(ParseMasterRequest(Request("POST", "/fire", "{}", kToken, "text/plain"), policy, rig)),
+      415);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("POST", "/fire", "{}"), ControlPolicy{""}, rig)), 403);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("POST", "/fire/stop", "{}", ""), policy, rig)), 401);
+  EXPECT_EQ(HttpStatusOf(
+                ParseMasterRequest(Request("POST", "/rig/session", "{\"session\":\"a\"}", ""), policy, rig)),
+            401);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("POST", "/fire", "{}"), policy, rig)), 200);
+}
+
+TEST(MasterRequest, FireBodiesAreCheckedAndDefaultsComeFromTheRig) {
+  const RigConfig rig = TwoCameraRig();
+  const ControlPolicy policy{kToken};
+  for (const char* bad :
+       {"{", "[1]", "{\"mode\":\"burst\"}", "{\"count\":0}", "{\"count\":2.5}", "{\"mode\":\"gate\"}",
+        "{\"mode\":\"gate\",\"gate_s\":1,\"count\":3}", "{\"mode\":\"single\",\"count\":3}",
+        "{\"rate_hz\":10,\"width_ms\":200}", "{\"override\":1}", "{\"colour\":\"red\"}"}) {
+    EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("POST", "/fire", bad), policy, rig)), 400) << bad;
+  }
+  ParsedMasterRequest train = ParseMasterRequest(Request("POST", "/fire", ""), policy, rig);
+  ASSERT_EQ(HttpStatusOf(train), 200);
+  const auto& fire = std::get<FireCommand>(std::get<MasterCommand>(train));
+  EXPECT_EQ(fire.plan.count, 3);
+  EXPECT_EQ(fire.plan.period, 500 * kNanosPerMilli);
+  EXPECT_EQ(fire.plan.width, 10 * kNanosPerMilli);
+  EXPECT_FALSE(fire.override_not_ready);
+  ParsedMasterRequest gate = ParseMasterRequest(
+      Request("POST", "/fire", "{\"mode\":\"gate\",\"gate_s\":1.5,\"override\":true}"), policy, rig);
+  ASSERT_EQ(HttpStatusOf(gate), 200);
+  const auto& g = std::get<FireCommand>(std::get<MasterCommand>(gate));
+  EXPECT_EQ(g.plan.kind, PulsePlan::Kind::kGate);
+  EXPECT_EQ(g.plan.gate, 1500 * kNanosPerMilli);
+  EXPECT_TRUE(g.override_not_ready);
+}
+
+TEST(MasterRequest, ReadsAndPathsAreBounded) {
+  const RigConfig rig = TwoCameraRig();
+  const ControlPolicy policy{kToken};
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("GET", "/rig/preview/cam0.jpg", "", ""), policy, rig)),
+            200);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("GET", "/rig/preview/cam9.jpg", "", ""), policy, rig)),
+            404);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("GET", "/rig/preview/../cam0.jpg", "", ""), policy, rig)),
+            404);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("GET", "/rig/focus/cam1.json", "", ""), policy, rig)),
+            200);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("GET", "/etc/passwd", "", ""), policy, rig)), 404);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("DELETE", "/fire", "", ""), policy, rig)), 405);
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(Request("GET", "/fire/stop", "", ""), policy, rig)), 405);
+  HttpRequestView query = Request("GET", "/status", "", "");
+  query.params.emplace_back("x", "1");
+  EXPECT_EQ(HttpStatusOf(ParseMasterRequest(query, policy, rig)), 400);
+}
+
+NodeStatusRow Row(const std::string& camera, json status, bool reachable = true) {
+  NodeStatusRow row;
+  row.node = {"node-" + camera, camera, "http://x"};
+  row.reachable = reachable;
+  row.error = reachable ? "" : "connection refused";
+  row.status = std::move(status);
+  return row;
+}
+
+TEST(RigReadiness, EveryNodeArmedOnOneSession) {
+  RigReadiness ok = CheckRigReady(
+      {Row("cam0", FakeNodeStatus("cam0", "run1")), Row("cam1", FakeNodeStatus("cam1", "run1"))});
+  EXPECT_TRUE(ok.ready);
+  EXPECT_EQ(ok.session, "run1");
+
+  RigReadiness unarmed =
+      CheckRigReady({Row("cam0", FakeNodeStatus("cam0", "run1")), Row("cam1", FakeNodeStatus("cam1"))});
+  EXPECT_FALSE(unarmed.ready);
+  EXPECT_EQ(unarmed.session, "run1");
+  ASSERT_EQ(unarmed.problems.size(), 1u);
+  EXPECT_THAT(unarmed.problems[0], HasSubstr("node-cam1 (cam1): not armed"));
+
+  RigReadiness split =
+      CheckRigReady({Row("cam0", FakeNodeStatus("cam0", "run1")), Row("cam1", FakeNodeStatus("cam1", "run1")),
+                     Row("cam2", FakeNodeStatus("cam2", "run2"))});
+  ASSERT_EQ(split.problems.size(), 1u);
+  EXPECT_THAT(split.problems[0], HasSubstr("cam2): armed on session run2, the others on run1"));
+
+  RigReadiness down =
+      CheckRigReady({Row("cam0", FakeNodeStatus("cam0", "run1")), Row("cam1", json(), false)});
+  ASSERT_EQ(down.problems.size(), 1u);
+  EXPECT_THAT(down.problems[0], HasSubstr("node-cam1 (cam1): down: connection refused"));
+
+  json no_marker = FakeNodeStatus("cam0", "run1");
+  no_marker["storage"]["marker_present"] = false;
+  EXPECT_FALSE(CheckRigReady({Row("cam0", no_marker)}).ready);
+  EXPECT_FALSE(CheckRigReady({}).ready);
+}
+
+class FireLogTest : public testing_support::TempDirTest {};
+
+FireResult ThreePulses(Nanos start) {
+  FireResult result;
+  result.start = start;
+  for (int i = 0; i < 3; ++i) {
+    const Nanos rise = start + i * 100 * kNanosPerMilli;
+    result.train.drives.push_back({{rise, true, i}, rise + (i == 2 ? 3 * kNanosPerMilli : 20'000)});
+    result.train.drives.push_back(
+        {{rise + 10 * kNanosPerMilli, false, i}, rise + 10 * kNanosPerMilli + 20'000});
+  }
+  result.train.pulses_fired = 3;
+  return result;
+}
+
+TEST_F(FireLogTest, AppendsFiresAndReadsThemBack) {
+  Expected<PulsePlan> plan = MakePulsePlan(3, 10.0, 10.0);
+  ASSERT_TRUE(plan.ok());
+  const FireRecord record = MakeFireRecord(*plan, ThreePulses(MonotonicNow()));
+  EXPECT_EQ(record.pulses_fired, 3);
+  EXPECT_EQ(record.late_pulses, 1);  // 3 ms > kLatePulse
+  EXPECT_EQ(record.pulses[2].driven_realtime_ns - record.pulses[2].scheduled_realtime_ns, 3 * kNanosPerMilli);
+  EXPECT_FALSE(AppendFireRecord((dir_ / "nosuch").string(), "s", record).ok());
+  ASSERT_TRUE(AppendFireRecord(dir_.string(), "s", record).ok());
+  ASSERT_TRUE(AppendFireRecord(dir_.string(), "s", record).ok());
+  Expected<FireLog> log = ReadFireLog(dir_.string());
+  ASSERT_TRUE(log.ok()) << log.error().message();
+  ASSERT_EQ(log->fires.size(), 2u);
+  EXPECT_EQ(log->fires[0].id, 1);
+  EXPECT_EQ(log->fires[1].id, 2);
+  EXPECT_EQ(log->pulses_fired(), 6);
+  EXPECT_EQ(log->fires[1].pulses[1].scheduled_realtime_ns, record.pulses[1].scheduled_realtime_ns);
+}
+
+TEST_F(FireLogTest, ABadLogIsNamedAndNeverReplaced) {
+  Write(kFireLogName, "{\"camrig_fire_log\": 1, \"session\": \"s\", \"fires\": [{\"id\": \"one\"}]}");
+  Expected<FireLog> log = ReadFireLog(dir_.string());
+  ASSERT_FALSE(log.ok());
+  EXPECT_THAT(log.error().message(), HasSubstr("fire-log.json: fires[0]: key 'id'"));
+  Expected<PulsePlan> plan = MakePulsePlan(1, 1.0, 10.0);
+  EXPECT_FALSE(AppendFireRecord(dir_.string(), "s", MakeFireRecord(*plan, ThreePulses(0))).ok());
+  EXPECT_THAT(*ReadFileToString((dir_ / kFireLogName).string()), HasSubstr("\"one\""));
+  EXPECT_EQ(ReadFireLog((dir_ / "x").string()).error().code(), Errc::kNotFound);
+}
+
+// The service on a fake bus with two fake nodes; the session folder stands in for what armed nodes make.
+class MasterServiceTest : public testing_support::TempDirTest {
+ protected:
+  void SetUp() override {
+    TempDirTest::SetUp();
+    bus_ = (dir_ / "bus").string();
+    ASSERT_TRUE(CreateFakeBus(bus_).ok());
+    fs::create_directories(dir_ / "storage" / "run1");
+    rig_.name = "test-rig";
+    rig_.output.backend = "fake";
+    rig_.output.bus_path = bus_;
+    rig_.output.line = "trigger";
+    rig_.storage_path = (dir_ / "storage").string();
+    rig_.http_timeout_ms = 500;
+    rig_.trigger.realtime = false;
+    for (FakeNode* node : {&a_, &b_}) {
+      const int i = node == &a_ ? 0 : 1;
+      rig_.nodes.push_back({"node" + std::to_string(i), "cam" + std::to_string(i), node->url()});
+    }
+    // Edges as a node would see them, opened before the service drives the line.
+    LineConfig input = rig_.output;
+    input.edge = EdgeSelect::kRising;
+    Expected<std::unique_ptr<EdgeSource>> source = OpenEdgeSource(input);
+    ASSERT_TRUE(source.ok()) << source.error().message();
+    edges_ = std::move(source).value();
+  }
+  void TearDown() override {
+    if (service_) service_->Stop();
+    service_.reset();
+    edges_.reset();
+    EXPECT_TRUE(RemoveFakeBus(bus_).ok());
+    TempDirTest::TearDown();
+  }
+
+  void StartService(const std::string& token = kToken) {
+    MasterOptions options;
+    options.token = token;
+    options.realtime = false;
+    service_ = std::make_unique<MasterService>(rig_, options);
+    const Status started = service_->Start("127.0.0.1", 0);
+    ASSERT_TRUE(started.ok()) << started.error().message();
+    url_ = "http://127.0.0.1:" + std::to_string(service_->port());
+  }
+
+  void ArmBoth(const std::string& session) {
+    a_.Set("/session", session);
+    b_.Set("/session", session);
+  }
+
+  // Rising edges the bus counted (BUS/trigger.state, written under its lock by the driver).
+  int BusRising() const {
+    const Expected<std::string> state = ReadFileToString(bus_ + "/trigger.state");
+    if (!state.ok() || state->empty()) return 0;  // a line nobody has driven yet
+    const auto at = state->find("rising=");
+    return at == std::string::npos ? -1 : std::stoi(state->substr(at + 7));
+  }
+  int BusLevel() const {
+    const Expected<std::string> state = ReadFileToString(bus_ + "/trigger.state");
+    return state.ok() && state->find("level=1") != std::string::npos ? 1 : 0;
+  }
+
+  std::vector<EdgeEvent> DrainEdges() {
+    std::vector<EdgeEvent> events;
+    pollfd p{edges_->fd(), POLLIN, 0};
+    while (::poll(&p, 1, 200) > 0) {
+      EXPECT_TRUE(edges_->ReadEvents(&events).ok());
+    }
+    return events;
+  }
+
+  // Polls GET /fire until the fire is done (or 20 s).
+  json WaitForFire() {
+    json fire;
+    const Nanos deadline = MonotonicNow() + 20 * kNanosPerSecond;
+    while (MonotonicNow() < deadline) {
+      Expected<NodeReply> reply = GetJson(url_, "/fire", 1000);
+      if (reply.ok() && reply->body["fire"].is_object()) {
+        fire = reply->body["fire"];
+        if (fire["state"] == "done") return fire;
+      }
+      SleepUntil(MonotonicNow() + 20 * kNanosPerMilli);
+    }
+    ADD_FAILURE() << "fire did not finish: " << fire.dump();
+    return fire;
+  }
+
+  std::string bus_;
+  FakeNode a_{FakeNodeStatus("cam0")};
+  FakeNode b_{FakeNodeStatus("cam1")};
+  RigConfig rig_;
+  std::unique_ptr<EdgeSource> edges_;
+  std::unique_ptr<MasterService> service_;
+  std::string url_;
+};
+
+TEST_F(MasterServiceTest, RefusesToFireUnlessEveryNodeIsArmed) {
+  StartService();
+  a_.Set("/session", "run1");  // node1 still on its unarmed session
+  Expected<NodeReply> reply = PostJson(url_, "/fire", {{"mode", "train"}, {"count", 3}}, kToken, 3000);
+  ASSERT_TRUE(reply.ok()) << reply.error().message();
+  EXPECT_EQ(reply->http_status, 409);
+  ASSERT_TRUE(reply->body["problems"].is_array());
+  ASSERT_EQ(reply->body["problems"].size(), 1u);
+  EXPECT_THAT(reply->body["problems"][0].get<std::string>(), HasSubstr("node1 (cam1): not armed"));
+
+  Expected<NodeReply> no_token = PostJson(url_, "/fire", {{"mode", "single"}}, "", 3000);
+  ASSERT_TRUE(no_token.ok());
+  EXPECT_EQ(no_token->http_status, 401);
+  ArmBoth("run1");
+  Expected<NodeReply> wrong = PostJson(url_, "/fire", {{"mode", "single"}}, "not-the-token-at-all", 3000);
+  ASSERT_TRUE(wrong.ok());
+  EXPECT_EQ(wrong->http_status, 403);
+  SleepUntil(MonotonicNow() + 200 * kNanosPerMilli);
+  EXPECT_EQ(BusRising(), 0);
+  EXPECT_TRUE(DrainEdges().empty());
+  EXPECT_FALSE(fs::exists(dir_ / "storage" / "run1" / kFireLogName));
+}
+
+TEST_F(MasterServiceTest, FiresATrainAndLogsEveryPulseItDrove) {
+  StartService();
+  ArmBoth("run1");
+  Expected<NodeReply> started = PostJson(
+      url_, "/fire", {{"mode", "train"}, {"count", 5}, {"rate_hz", 20}, {"width_ms", 5}}, kToken, 3000);
+  ASSERT_TRUE(started.ok()) << started.error().message();
+  ASSERT_EQ(started->http_status, 202) << started->body.dump();
+  EXPECT_EQ(started->body["fire"]["session"], "run1");
+  // While it runs a second fire is refused.
+  Expected<NodeReply> second = PostJson(url_, "/fire", {{"mode", "single"}}, kToken, 3000);
+  ASSERT_TRUE(second.ok());
+  EXPECT_EQ(second->http_status, 409);
+
+  const json fire = WaitForFire();
+  EXPECT_EQ(fire["pulses_fired"], 5);
+  EXPECT_EQ(fire["interrupted"], false);
+  EXPECT_EQ(fire["override"], false);
+  EXPECT_EQ(BusRising(), 5);
+  EXPECT_EQ(BusLevel(), 0);
+  const std::vector<EdgeEvent> edges = DrainEdges();
+  ASSERT_EQ(edges.size(), 5u);
+
+  Expected<FireLog> log = ReadFireLog((dir_ / "storage" / "run1").string());
+  ASSERT_TRUE(log.ok()) << log.error().message();
+  EXPECT_EQ(fire["fire_log"], (dir_ / "storage" / "run1" / kFireLogName).string());
+  ASSERT_EQ(log->fires.size(), 1u);
+  const FireRecord& r = log->fires[0];
+  EXPECT_EQ(r.source, "camrig-master");
+  EXPECT_EQ(r.pulses_fired, 5);
+  EXPECT_EQ(log->pulses_fired(), 5);
+  ASSERT_EQ(r.pulses.size(), 5u);
+  // The edges the bus delivered happened when the log says (one clock offset apart, same machine).
+  const Nanos to_realtime = RealtimeNow() - MonotonicNow();
+  for (std::size_t i = 0; i < 5; ++i) {
+    EXPECT_EQ(r.pulses[i].scheduled_realtime_ns - r.pulses[0].scheduled_realtime_ns,
+              static_cast<Nanos>(i) * 50 * kNanosPerMilli);
+    EXPECT_NEAR(static_cast<double>(edges[i].timestamp + to_realtime),
+                static_cast<double>(r.pulses[i].driven_realtime_ns), 2e6)
+        << "pulse " << i;
+  }
+
+  // A second fire in the same session is added to the same log.
+  ASSERT_EQ(PostJson(url_, "/fire", {{"mode", "single"}}, kToken, 3000)->http_status, 202);
+  EXPECT_EQ(WaitForFire()["id"], 2);
+  EXPECT_EQ(ReadFireLog((dir_ / "storage" / "run1").string())->pulses_fired(), 6);
+  EXPECT_EQ(BusRising(), 6);
+}
+
+TEST_F(MasterServiceTest, OverrideFiresWithANodeDownAndSaysSoInTheLog) {
+  rig_.nodes.push_back({"node9", "cam9", "http://127.0.0.1:1"});  // nothing listens on port 1
+  StartService();
+  ArmBoth("run1");
+  Expected<NodeReply> refused = PostJson(url_, "/fire", {{"mode", "single"}}, kToken, 3000);
+  ASSERT_TRUE(refused.ok());
+  EXPECT_EQ(refused->http_status, 409);
+  EXPECT_THAT(refused->body["problems"][0].get<std::string>(), HasSubstr("node9 (cam9): down: "));
+  EXPECT_THAT(refused->body["problems"][0].get<std::string>(), HasSubstr("connection refused"));
+
+  Expected<NodeReply> forced =
+      PostJson(url_, "/fire", {{"mode", "single"}, {"override", true}}, kToken, 3000);
+  ASSERT_TRUE(forced.ok());
+  ASSERT_EQ(forced->http_status, 202);
+  const json fire = WaitForFire();
+  EXPECT_EQ(fire["override"], true);
+  EXPECT_EQ(BusRising(), 1);
+  Expected<FireLog> log = ReadFireLog((dir_ / "storage" / "run1").string());
+  ASSERT_TRUE(log.ok());
+  EXPECT_TRUE(log->fires[0].override_not_ready);
+  ASSERT_EQ(log->fires[0].not_ready.size(), 1u);
+  EXPECT_THAT(log->fires[0].not_ready[0], HasSubstr("node9"));
+}
+
+TEST_F(MasterServiceTest, StopEndsATrainWithTheLineLow) {
+  StartService();
+  ArmBoth("run1");
+  ASSERT_EQ(
+      PostJson(url_, "/fire", {{"count", 100}, {"rate_hz", 10}, {"width_ms", 50}}, kToken, 3000)->http_status,
+      202);
+  SleepUntil(MonotonicNow() + 400 * kNanosPerMilli);
+  Expected<NodeReply> stop = PostJson(url_, "/fire/stop", json::object(), kToken, 3000);
+  ASSERT_TRUE(stop.ok());
+  EXPECT_EQ(stop->http_status, 200);
+  const json fire = WaitForFire();
+  EXPECT_EQ(fire["interrupted"], true);
+  EXPECT_LT(fire["pulses_fired"].get<int>(), 100);
+  EXPECT_EQ(fire["pulses_fired"].get<int>(), BusRising());
+  EXPECT_EQ(BusLevel(), 0);
+  EXPECT_EQ(ReadFireLog((dir_ / "storage" / "run1").string())->pulses_fired(), BusRising());
+  EXPECT_EQ(PostJson(url_, "/fire/stop", json::object(), kToken, 3000)->http_status, 409);
+}
+
+TEST_F(MasterServiceTest, HoldsTheLineSoNoOneElseDrivesIt) {
+  StartService();
+  Expected<std::unique_ptr<OutputLine>> other = OpenOutputLine(rig_.output);
+  EXPECT_FALSE(other.ok());
+  service_->Stop();
+  EXPECT_TRUE(OpenOutputLine(rig_.output).ok());
+}
+
+TEST_F(MasterServiceTest, ServesThePageTheRigAndArmsThroughTheNodes) {
+  StartService();
+  Expected<std::string> page = GetNodeBytes(url_, "/", 2000);
+  ASSERT_TRUE(page.ok()) << page.error().message();
+  EXPECT_THAT(*page, HasSubstr("<title>camrig rig</title>"));
+  Expected<NodeReply> armed = PostJson(url_, "/rig/session", {{"session", "run1"}}, kToken, 3000);
+  ASSERT_TRUE(armed.ok());
+  EXPECT_EQ(armed->http_status, 200) << armed->body.dump();
+  EXPECT_EQ(a_.changes(), 1);
+  EXPECT_EQ(b_.changes(), 1);
+  Expected<NodeReply> rig = GetJson(url_, "/rig", 3000);
+  ASSERT_TRUE(rig.ok());
+  ASSERT_EQ(rig->body["nodes"].size(), 2u);
+  EXPECT_EQ(rig->body["nodes"][0]["camera_id"], "cam0");
+  EXPECT_EQ(rig->body["ready"], true);  // both fake nodes now report session run1
+  EXPECT_EQ(rig->body["session"], "run1");
+}
+
+}  // namespace
+}  // namespace camrig
+
+namespace camrig {
+namespace {
+
+// Every binary says the one version of common/version.h (the project version and `git describe`).
+TEST(Version, EveryBinaryPrintsTheOneVersion) {
+  std::vector<std::string> missing;
+  for (const char* binary :
+       {"trigger/camrig", "trigger/camrig-master", "capture/camrig-node", "calib/camrig-calib"}) {
+    const std::string path = std::string(CAMRIG_BINARY_DIR) + "/" + binary;
+    if (!fs::exists(path)) {
+      missing.push_back(path);
+      continue;
+    }
+    const std::string out = std::string(CAMRIG_BINARY_DIR) + "/version-test.out";
+    const int rc = std::system((path + " --version > " + out + " 2>&1").c_str());
+    EXPECT_EQ(rc, 0) << binary;
+    const std::string name = fs::path(binary).filename().string();
+    EXPECT_EQ(*ReadFileToString(out), name + " " + VersionString() + "\n");
+    fs::remove(out);
+  }
+  EXPECT_THAT(VersionString(), ::testing::StartsWith(ProjectVersion()));
+  if (!missing.empty()) GTEST_SKIP() << "not built, not checked: " << ::testing::PrintToString(missing);
+}
+
+}  // namespace
+}  // namespace camrig
