@@ -76,7 +76,8 @@ trixie_run "$dir/roots/cross" bash -euc '
   build=/src/$1/arm64 jobs=$2
   shift 2
   cd "$build"
-  grep -q "^CMAKE_CROSSCOMPILING_EMULATOR:.*qemu-aarch64" CMakeCache.txt ||
+  # The toolchain file names qemu as the emulator when it finds it (cached as CAMRIG_QEMU_AARCH64).
+  grep -q "^CAMRIG_QEMU_AARCH64:FILEPATH=.*qemu-aarch64" CMakeCache.txt ||
     { echo "ci-arm64: no qemu-aarch64 emulator configured" >&2; exit 1; }
   # Binaries not built here register a *_NOT_BUILT placeholder in CTest: leave those out.
   total=$(ctest -N -E _NOT_BUILT -LE "slow|integration|packaging|fault|hardware" | sed -n "s/^Total Tests: //p")
