@@ -3,6 +3,8 @@
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
+#include <chrono>
+
 #include "trigger/rig_page.h"
 
 namespace camrig {
@@ -136,6 +138,12 @@ Status MasterService::Start(const std::string& address, int port) {
     port_ = port;
   }
   server_thread_ = std::thread([this] { server_->listen_after_bind(); });
+  // httplib's stop() does nothing before the listening loop runs, so a Stop() right after Start()
+  // would wait forever for the thread: return only once it runs.
+  for (int waited_ms = 0; !server_->is_running(); ++waited_ms) {
+    if (waited_ms >= 5000) return Error(Errc::kUnavailable, "master: HTTP server did not start in 5 s");
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
   return OkStatus();
 }
 

@@ -15,6 +15,6 @@ if(TARGET camrig_capture AND TARGET camrig-node)
   camrig_add_test(capture_node_integration_test
     SOURCES node_integration_test.cpp
     DEPS camrig_capture PkgConfig::HTTPLIB
-    TIMEOUT 240 LABELS integration)
+    TIMEOUT 240 LABELS integration SERIAL)
   add_dependencies(capture_node_integration_test camrig-node)
 endif()

@@ -4,6 +4,6 @@ if(TARGET camrig-node AND TARGET camrig)
   camrig_add_test(fault_suite_test
     SOURCES fault_harness.cpp fault_suite_test.cpp
     DEPS camrig_gpio camrig_common ${OpenCV_LIBS} PkgConfig::HTTPLIB
-    TIMEOUT 120 LABELS fault)
+    TIMEOUT 120 LABELS fault SERIAL)
   add_dependencies(fault_suite_test camrig-node camrig)
 endif()

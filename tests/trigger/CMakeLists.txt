@@ -10,7 +10,8 @@ camrig_add_test(trigger_demo_test
   SOURCES demo_test.cpp
   DEPS camrig_trigger opencv_core opencv_imgcodecs
   TIMEOUT 600
-  LABELS integration)
+  LABELS integration
+  SERIAL)
 add_dependencies(trigger_demo_test camrig)
 if(TARGET camrig-node)
   add_dependencies(trigger_demo_test camrig-node)
@@ -27,7 +28,8 @@ camrig_add_test(trigger_sim_test
   SOURCES sim_test.cpp
   DEPS camrig_trigger opencv_core opencv_imgcodecs
   TIMEOUT 900
-  LABELS integration)
+  LABELS integration
+  SERIAL)
 add_dependencies(trigger_sim_test camrig)
 if(TARGET camrig-node)
   add_dependencies(trigger_sim_test camrig-node)
