@@ -107,31 +107,6 @@ bool CheckChangingRequest(const HttpRequestView& request, const ControlPolicy& p
 
 namespace {
 
-// The body as a JSON object whose keys are all in `known`; rejects anything else.
-bool ParseBodyObject(std::string_view body, std::initializer_list<std::string_view> known, bool allow_empty,
-                     json* out, ControlRejection* rejection) {
-  if (body.empty() && allow_empty) {
-    *out = json::object();
-    return true;
-  }
-  // No exceptions: a discarded value means malformed JSON (including invalid UTF-8 in strings).
-  json doc = json::parse(body.begin(), body.end(), nullptr, /*allow_exceptions=*/false);
-  if (doc.is_discarded() || !doc.is_object()) {
-    *rejection = Reject(400, "body is not a JSON object (or not valid UTF-8)");
-    return false;
-  }
-  for (const auto& item : doc.items()) {
-    bool ok = false;
-    for (std::string_view k : known) ok = ok || item.key() == k;
-    if (!ok) {
-      *rejection = Reject(400, "unknown key '" + EscapeForMessage(item.key()) + "' in the body");
-      return false;
-    }
-  }
-  *out = std::move(doc);
-  return true;
-}
-
 ParsedControlRequest ParseArm(const HttpRequestView& request) {
   json body;
   ControlRejection rejection;
@@ -253,6 +228,31 @@ std::string EscapeForMessage(std::string_view text, std::size_t max) {
     }
   }
   return out;
+}
+
+// The body as a JSON object whose keys are all in `known`; rejects anything else.
+bool ParseBodyObject(std::string_view body, std::initializer_list<std::string_view> known, bool allow_empty,
+                     json* out, ControlRejection* rejection) {
+  if (body.empty() && allow_empty) {
+    *out = json::object();
+    return true;
+  }
+  // No exceptions: a discarded value means malformed JSON (including invalid UTF-8 in strings).
+  json doc = json::parse(body.begin(), body.end(), nullptr, /*allow_exceptions=*/false);
+  if (doc.is_discarded() || !doc.is_object()) {
+    *rejection = Reject(400, "body is not a JSON object (or not valid UTF-8)");
+    return false;
+  }
+  for (const auto& item : doc.items()) {
+    bool ok = false;
+    for (std::string_view k : known) ok = ok || item.key() == k;
+    if (!ok) {
+      *rejection = Reject(400, "unknown key '" + EscapeForMessage(item.key()) + "' in the body");
+      return false;
+    }
+  }
+  *out = std::move(doc);
+  return true;
 }
 
 }  // namespace camrig

@@ -5,6 +5,8 @@
 #pragma once
 
 #include <cstddef>
+#include <initializer_list>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -63,6 +65,11 @@ ParsedControlRequest ParseControlRequest(const HttpRequestView& request, const C
 // rig's token as `Authorization: Bearer` (401 absent, 403 wrong or none configured), a JSON content
 // type (415) and a bounded body (413). False with *out set when the request is refused.
 bool CheckChangingRequest(const HttpRequestView& request, const ControlPolicy& policy, ControlRejection* out);
+
+// The body as a JSON object whose keys are all in `known` (an empty body is {} when allow_empty);
+// otherwise false with a 400 in `rejection` (invalid JSON or UTF-8, not an object, an unknown key).
+bool ParseBodyObject(std::string_view body, std::initializer_list<std::string_view> known, bool allow_empty,
+                     nlohmann::json* out, ControlRejection* rejection);
 
 // True for requests that change state (they need the token and a JSON body).
 bool IsChangingCommand(const ControlCommand& command);

@@ -124,17 +124,9 @@ Status ControlServer::Start(const std::string& address, int port, ControlPolicy 
   server_->Put(".*", with_body);
   server_->Patch(".*", with_body);
   server_->Delete(".*", with_body);
-  if (port == 0) {
-    port_ = server_->bind_to_any_port(address);
-    if (port_ < 0) return Error(Errc::kUnavailable, "control: cannot bind " + address + ":0");
-  } else {
-    if (!server_->bind_to_port(address, port)) {
-      return Error(Errc::kUnavailable, "control: cannot listen on " + address + ":" + std::to_string(port) +
-                                           " (address in use or not local?)");
-    }
-    port_ = port;
-  }
-  thread_ = std::thread([this] { server_->listen_after_bind(); });
+  Expected<int> bound = ListenInBackground(*server_, address, port, "control", &thread_);
+  if (!bound.ok()) return std::move(bound).error();
+  port_ = *bound;
   return OkStatus();
 }
 

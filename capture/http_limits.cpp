@@ -3,6 +3,7 @@
 #include <httplib.h>
 
 #include <algorithm>
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <functional>
@@ -93,6 +94,23 @@ void ApplyHttpLimits(httplib::Server& server, const HttpLimits& limits) {
   server.set_write_timeout(limits.write_timeout_ms / 1000, (limits.write_timeout_ms % 1000) * 1000);
   server.set_keep_alive_timeout(std::max(1, limits.read_timeout_ms / 1000));
   server.set_keep_alive_max_count(static_cast<std::size_t>(limits.keep_alive_requests));
+}
+
+Expected<int> ListenInBackground(httplib::Server& server, const std::string& address, int port,
+                                 const std::string& who, std::thread* thread) {
+  if (port == 0) {
+    port = server.bind_to_any_port(address);
+    if (port < 0) return Error(Errc::kUnavailable, who + ": cannot bind " + address + ":0");
+  } else if (!server.bind_to_port(address, port)) {
+    return Error(Errc::kUnavailable, who + ": cannot listen on " + address + ":" + std::to_string(port) +
+                                         " (address in use or not local?)");
+  }
+  *thread = std::thread([&server] { server.listen_after_bind(); });
+  for (int waited_ms = 0; !server.is_running(); ++waited_ms) {
+    if (waited_ms >= 5000) return Error(Errc::kUnavailable, who + ": HTTP server did not start in 5 s");
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return port;
 }
 
 }  // namespace camrig

@@ -4,6 +4,10 @@
 #pragma once
 
 #include <cstddef>
+#include <string>
+#include <thread>
+
+#include "common/status.h"
 
 namespace httplib {
 class Server;
@@ -22,5 +26,11 @@ struct HttpLimits {
 
 // Installs the bounded task queue and the timeouts and body limit on `server` (before listening).
 void ApplyHttpLimits(httplib::Server& server, const HttpLimits& limits);
+
+// Binds `server` to address:port (0: any free port), runs its loop on `*thread` and returns the bound
+// port once the loop runs: httplib's stop() is a no-op before that, so a stop right after the start
+// would leave the join waiting forever. Errors name `who` ("control", "master").
+Expected<int> ListenInBackground(httplib::Server& server, const std::string& address, int port,
+                                 const std::string& who, std::thread* thread);
 
 }  // namespace camrig

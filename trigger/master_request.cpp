@@ -13,30 +13,6 @@ ControlRejection Reject(int status, std::string message) {
   return ControlRejection{status, std::move(message)};
 }
 
-// The body as an object with only `known` keys (an empty body is {}).
-bool ParseBody(std::string_view body, std::initializer_list<std::string_view> known, json* out,
-               ControlRejection* rejection) {
-  if (body.empty()) {
-    *out = json::object();
-    return true;
-  }
-  json doc = json::parse(body.begin(), body.end(), nullptr, /*allow_exceptions=*/false);
-  if (doc.is_discarded() || !doc.is_object()) {
-    *rejection = Reject(400, "body is not a JSON object (or not valid UTF-8)");
-    return false;
-  }
-  for (const auto& item : doc.items()) {
-    bool ok = false;
-    for (std::string_view k : known) ok = ok || item.key() == k;
-    if (!ok) {
-      *rejection = Reject(400, "unknown key '" + EscapeForMessage(item.key()) + "' in the body");
-      return false;
-    }
-  }
-  *out = std::move(doc);
-  return true;
-}
-
 // A number in the body, or `fallback` when absent; false (with a rejection) for anything else.
 bool Number(const json& body, const char* key, double lo, double hi, double fallback, double* out,
             ControlRejection* rejection) {
@@ -57,7 +33,8 @@ bool Number(const json& body, const char* key, double lo, double hi, double fall
 ParsedMasterRequest ParseFire(const HttpRequestView& request, const RigConfig& rig) {
   json body;
   ControlRejection r;
-  if (!ParseBody(request.body, {"mode", "count", "rate_hz", "width_ms", "gate_s", "override"}, &body, &r)) {
+  if (!ParseBodyObject(request.body, {"mode", "count", "rate_hz", "width_ms", "gate_s", "override"}, true,
+                       &body, &r)) {
     return r;
   }
   const std::string mode = body.contains("mode") && body["mode"].is_string() ? body["mode"].get<std::string>()
@@ -96,7 +73,7 @@ ParsedMasterRequest ParseFire(const HttpRequestView& request, const RigConfig& r
 ParsedMasterRequest ParseArm(const HttpRequestView& request) {
   json body;
   ControlRejection r;
-  if (!ParseBody(request.body, {"session"}, &body, &r)) return r;
+  if (!ParseBodyObject(request.body, {"session"}, true, &body, &r)) return r;
   const auto it = body.find("session");
   if (it == body.end() || !it->is_string())
     return Reject(400, "expected a JSON body {\"session\": \"NAME\"}");
@@ -158,7 +135,7 @@ ParsedMasterRequest ParseMasterRequest(const HttpRequestView& request, const Con
     if (request.path == "/fire") return ParseFire(request, rig);
     if (request.path == "/rig/session") return ParseArm(request);
     json body;
-    if (!ParseBody(request.body, {}, &body, &rejection)) return rejection;
+    if (!ParseBodyObject(request.body, {}, true, &body, &rejection)) return rejection;
     if (request.path == "/fire/stop") return MasterCommand(StopFireCommand{});
     return MasterCommand(StopRigCommand{});
   }

@@ -3,8 +3,6 @@
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
-#include <chrono>
-
 #include "trigger/rig_page.h"
 
 namespace camrig {
@@ -127,23 +125,9 @@ Status MasterService::Start(const std::string& address, int port) {
   server_->Post(".*", with_body);
   server_->Put(".*", with_body);
   server_->Delete(".*", with_body);
-  if (port == 0) {
-    port_ = server_->bind_to_any_port(address);
-    if (port_ < 0) return Error(Errc::kUnavailable, "master: cannot bind " + address + ":0");
-  } else {
-    if (!server_->bind_to_port(address, port)) {
-      return Error(Errc::kUnavailable, "master: cannot listen on " + address + ":" + std::to_string(port) +
-                                           " (address in use or not local?)");
-    }
-    port_ = port;
-  }
-  server_thread_ = std::thread([this] { server_->listen_after_bind(); });
-  // httplib's stop() does nothing before the listening loop runs, so a Stop() right after Start()
-  // would wait forever for the thread: return only once it runs.
-  for (int waited_ms = 0; !server_->is_running(); ++waited_ms) {
-    if (waited_ms >= 5000) return Error(Errc::kUnavailable, "master: HTTP server did not start in 5 s");
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
+  Expected<int> bound = ListenInBackground(*server_, address, port, "master", &server_thread_);
+  if (!bound.ok()) return std::move(bound).error();
+  port_ = *bound;
   return OkStatus();
 }
 
